@@ -1,0 +1,1 @@
+"""Zenoh router and client configurations (data files; see README.md, "The bus")."""

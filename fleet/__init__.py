@@ -1,0 +1,1 @@
+"""Operator tools: the ``ltl-fleet`` CLI, launcher, recorder and report."""

@@ -1,0 +1,367 @@
+"""Zenoh sessions, QoS presets per message kind, validated subscriptions, liveliness.
+
+Sessions are opened from a JSON5 file in ``broker_config/`` (default ``client.json5``:
+client mode, connect to the local router, multicast scouting off) with optional endpoint
+overrides. Config files may use two placeholders, filled from the environment:
+
+* ``${LTL_FLEET_CERT_DIR}`` - directory of the TLS CA and certificates (secured configs);
+* ``${LTL_FLEET_IDENTITY}`` - which certificate this process presents (e.g. ``rosie0``);
+  a process passes its own default (its robot id, ``sim``, ``operator`` ...).
+
+QoS per kind (ARCHITECTURE.md): cmd_vel is real-time priority, express, dropped under
+congestion; poses, states and teleop are latest-only (dropped under congestion, the consumer
+keeps the newest per key); e-stop, events, plans and the clock are reliable and block.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import re
+import threading
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from protocol import keys
+from protocol.errors import FleetError
+from protocol.messages import DecodeError, Message, decode, encode
+
+__all__ = [
+    "DEFAULT_CONFIG",
+    "BusError",
+    "LatestInbox",
+    "Qos",
+    "add_bus_arguments",
+    "config_path",
+    "declare_publisher",
+    "declare_token",
+    "describe_config",
+    "load_config",
+    "open_session",
+    "publish",
+    "qos_for_key",
+    "session_from_args",
+    "subscribe",
+    "watch_liveliness",
+]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_CONFIG = "broker_config/client.json5"
+_PLACEHOLDER = re.compile(r"\$\{([A-Z_][A-Z0-9_]*)\}")
+
+
+class BusError(FleetError, RuntimeError):
+    """The bus could not be configured or reached; the message says which file or endpoint."""
+
+
+@dataclass(frozen=True, slots=True)
+class Qos:
+    """Publisher settings for one message kind."""
+
+    priority: zenoh.Priority
+    congestion: zenoh.CongestionControl
+    express: bool
+    reliable: bool
+
+
+_LATEST = Qos(zenoh.Priority.DATA_HIGH, zenoh.CongestionControl.DROP, False, False)
+_RELIABLE = Qos(zenoh.Priority.DATA, zenoh.CongestionControl.BLOCK, False, True)
+QOS: dict[str, Qos] = {
+    "cmd_vel": Qos(zenoh.Priority.REAL_TIME, zenoh.CongestionControl.DROP, True, False),
+    "mocap": _LATEST,
+    "state": _LATEST,
+    "teleop": Qos(zenoh.Priority.INTERACTIVE_HIGH, zenoh.CongestionControl.DROP, True, False),
+    "plan": _RELIABLE,
+    "event": _RELIABLE,
+    "node_event": _RELIABLE,
+    "estop": Qos(zenoh.Priority.REAL_TIME, zenoh.CongestionControl.BLOCK, True, True),
+    "clock": Qos(zenoh.Priority.INTERACTIVE_HIGH, zenoh.CongestionControl.BLOCK, False, True),
+}
+
+
+def qos_for_key(key: str) -> Qos:
+    """The QoS preset of a concrete contract key."""
+    return QOS[keys.parse(key).kind]
+
+
+# -- configuration ---------------------------------------------------------------------------
+
+
+def config_path(path: str | Path | None) -> Path:
+    """Resolve a config file: as given if it exists, else ``broker_config/<name>`` from the
+    installed package (so the defaults work from any directory)."""
+    path = Path(path or DEFAULT_CONFIG)
+    if path.is_file():
+        return path
+    import broker_config
+
+    package_dir = Path(broker_config.__file__).resolve().parent
+    rel = path.relative_to("broker_config") if path.parts[:1] == ("broker_config",) else path
+    candidate = package_dir / rel
+    if not path.is_absolute() and candidate.is_file():
+        return candidate
+    raise BusError(f"{path}: no such Zenoh config file")
+
+
+def _substitute(text: str, source: Path, identity: str | None) -> str:
+    env = dict(os.environ)
+    if identity and "LTL_FLEET_IDENTITY" not in env:
+        env["LTL_FLEET_IDENTITY"] = identity
+
+    def value(match: re.Match) -> str:
+        name = match.group(1)
+        if name not in env:
+            raise BusError(
+                f"{source}: ${{{name}}} is used but the environment variable {name} is not set"
+            )
+        return env[name].replace("\\", "\\\\").replace('"', '\\"')
+
+    return _PLACEHOLDER.sub(value, text)
+
+
+def load_config(
+    path: str | Path | None = None,
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    identity: str | None = None,
+) -> zenoh.Config:
+    """Build a Zenoh config from a JSON5 file with optional endpoint overrides.
+
+    ``connect``/``listen`` replace the file's endpoint lists when given (e.g.
+    ``tcp/127.0.0.1:7448``). ``identity`` fills ``${LTL_FLEET_IDENTITY}`` unless the
+    environment sets it.
+    """
+    source = config_path(path)
+    try:
+        text = source.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise BusError(f"{source}: cannot read: {exc}") from None
+    text = _substitute(text, source, identity)
+    try:
+        config = zenoh.Config.from_json5(text)
+    except zenoh.ZError as exc:
+        raise BusError(f"{source}: invalid Zenoh config: {exc}") from None
+    for name, endpoints in (("connect", connect), ("listen", listen)):
+        if endpoints:
+            try:
+                config.insert_json5(f"{name}/endpoints", json.dumps(list(endpoints)))
+            except zenoh.ZError as exc:
+                raise BusError(f"--{name} {' '.join(endpoints)}: {exc}") from None
+    return config
+
+
+def _endpoints(config: zenoh.Config, name: str) -> list[str]:
+    try:
+        value = json.loads(config.get_json(f"{name}/endpoints"))
+    except (zenoh.ZError, ValueError):
+        return []
+    if isinstance(value, dict):  # per-mode endpoint lists
+        return [e for v in value.values() for e in (v or [])]
+    return list(value or [])
+
+
+def open_session(config: zenoh.Config) -> zenoh.Session:
+    """Open a session; `BusError` naming the endpoints when nothing answers."""
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        connect = _endpoints(config, "connect")
+        listen = _endpoints(config, "listen")
+        detail = str(exc).split(" at /")[0]
+        if connect:
+            raise BusError(
+                f"cannot reach the Zenoh router at {', '.join(connect)} ({detail}); is "
+                "`ltl-fleet router` running, or pass --connect ENDPOINT"
+            ) from None
+        if listen:
+            raise BusError(f"cannot listen on {', '.join(listen)}: {detail}") from None
+        raise BusError(f"cannot open a Zenoh session: {detail}") from None
+
+
+def add_bus_arguments(
+    parser: argparse.ArgumentParser, default_config: str = DEFAULT_CONFIG
+) -> None:
+    """Add the shared ``--config FILE`` and ``--connect ENDPOINT`` flags."""
+    group = parser.add_argument_group("bus")
+    group.add_argument(
+        "--config",
+        metavar="FILE",
+        default=default_config,
+        help=f"Zenoh JSON5 config (default: {default_config})",
+    )
+    group.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=[],
+        help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; replaces the config's)",
+    )
+
+
+def session_from_args(args: argparse.Namespace, identity: str | None = None) -> zenoh.Session:
+    """Open the session a subcommand asked for with ``--config``/``--connect``."""
+    return open_session(load_config(args.config, args.connect, identity=identity))
+
+
+# -- publishing and subscribing ---------------------------------------------------------------
+
+
+def declare_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """A publisher for a concrete contract key with that kind's QoS preset."""
+    qos = qos_for_key(key)
+    return session.declare_publisher(
+        key,
+        priority=qos.priority,
+        congestion_control=qos.congestion,
+        express=qos.express,
+        reliability=zenoh.Reliability.RELIABLE if qos.reliable else zenoh.Reliability.BEST_EFFORT,
+    )
+
+
+def publish(publisher: zenoh.Publisher, message: Message) -> None:
+    """Encode and put one message."""
+    publisher.put(encode(message))
+
+
+MessageHandler = Callable[[str, Message], None]
+RejectHandler = Callable[[str, DecodeError], None]
+
+
+def subscribe(
+    session: zenoh.Session,
+    key_expr: str,
+    on_message: MessageHandler,
+    expected: type | None = None,
+    on_reject: RejectHandler | None = None,
+) -> zenoh.Subscriber:
+    """Subscribe with decoding: ``on_message(key, msg)`` for valid messages of type
+    ``expected``, ``on_reject(key, error)`` for the rest. Nothing raised in a handler
+    escapes into Zenoh's thread; it is logged."""
+
+    def callback(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            message = decode(sample.payload.to_bytes(), expected)
+        except DecodeError as exc:
+            if on_reject is not None:
+                try:
+                    on_reject(key, exc)
+                except Exception:
+                    log.exception("reject handler failed on %s", key)
+            return
+        try:
+            on_message(key, message)
+        except Exception:
+            log.exception("message handler failed on %s", key)
+
+    return session.declare_subscriber(key_expr, callback)
+
+
+class LatestInbox:
+    """Thread-safe store of the newest valid message per key, with rejection counts.
+
+    Use as the handler pair of `subscribe`; the consumer reads a snapshot at its own rate
+    (latest-only semantics: older samples are simply overwritten). ``accept`` may veto a
+    decoded message (e.g. an id that does not match its key) by returning a reason string.
+    """
+
+    def __init__(self, accept: Callable[[str, Message], str | None] | None = None) -> None:
+        self._lock = threading.Lock()
+        self._latest: dict[str, Message] = {}
+        self._accept = accept
+        self.rejected: Counter[str] = Counter()
+        self.last_reason: dict[str, str] = {}
+        self.received = 0
+
+    def on_message(self, key: str, message: Message) -> None:
+        if self._accept is not None:
+            reason = self._accept(key, message)
+            if reason is not None:
+                self._reject(key, reason)
+                return
+        with self._lock:
+            self._latest[key] = message
+            self.received += 1
+
+    def on_reject(self, key: str, error: DecodeError) -> None:
+        self._reject(key, str(error))
+
+    def _reject(self, key: str, reason: str) -> None:
+        with self._lock:
+            self.rejected[key] += 1
+            self.last_reason[key] = reason
+
+    def snapshot(self) -> dict[str, Message]:
+        """A copy of the newest message per key."""
+        with self._lock:
+            return dict(self._latest)
+
+    def get(self, key: str) -> Message | None:
+        with self._lock:
+            return self._latest.get(key)
+
+    def forget(self, key: str) -> None:
+        with self._lock:
+            self._latest.pop(key, None)
+
+    def take_rejections(self) -> dict[str, tuple[int, str]]:
+        """Rejections since the last call, per key: ``(count, last reason)``."""
+        with self._lock:
+            out = {k: (n, self.last_reason.get(k, "")) for k, n in self.rejected.items()}
+            self.rejected.clear()
+            return out
+
+
+# -- liveliness ------------------------------------------------------------------------------
+
+
+def declare_token(
+    session: zenoh.Session, namespace: str, role: str, node_id: str
+) -> zenoh.LivelinessToken:
+    """Hold ``<ns>/alive/<role>/<id>`` for as long as the process lives."""
+    return session.liveliness().declare_token(keys.alive(namespace, role, node_id))
+
+
+def watch_liveliness(
+    session: zenoh.Session,
+    namespace: str,
+    on_change: Callable[[str, str, bool], None],
+    role: str | None = None,
+) -> zenoh.Subscriber:
+    """Call ``on_change(role, id, alive)`` when a token appears or vanishes (current tokens
+    are reported at once)."""
+
+    def callback(sample: zenoh.Sample) -> None:
+        try:
+            parsed = keys.parse(str(sample.key_expr))
+        except keys.KeyExprError:
+            return
+        try:
+            on_change(parsed.role, parsed.ident, sample.kind == zenoh.SampleKind.PUT)
+        except Exception:
+            log.exception("liveliness handler failed")
+
+    return session.liveliness().declare_subscriber(
+        keys.alive_all(namespace, role), callback, history=True
+    )
+
+
+def describe_config(config: zenoh.Config) -> dict[str, Any]:
+    """Mode and endpoints of a config, for log lines."""
+    try:
+        mode = json.loads(config.get_json("mode"))
+    except (zenoh.ZError, ValueError):
+        mode = None
+    return {
+        "mode": mode,
+        "connect": _endpoints(config, "connect"),
+        "listen": _endpoints(config, "listen"),
+    }

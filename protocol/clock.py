@@ -1,0 +1,146 @@
+"""The one clock every process reads: wall time on hardware, simulated time in simulation.
+
+`WallClock` reads the host's clock (UNIX time, s; on hardware the hosts are NTP-synced).
+`SimClock` follows the simulator's ``<ns>/clock`` messages and extrapolates between them at
+the announced speed, never running more than ``max_lead`` [s of sim time] ahead of the last
+message (so a paused or dead simulator freezes time instead of letting it run away).
+`ManualClock` is set by hand (tests, lockstep runner).
+
+All three offer ``now()`` and ``sleep_until(t, stop)``; a node's loop is written once:
+
+    while clock.sleep_until(next_tick, stop):
+        ...
+        next_tick += period
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Protocol
+
+__all__ = ["Clock", "ManualClock", "SimClock", "WallClock"]
+
+
+class Clock(Protocol):
+    """What a node needs of time. Times are in s of this clock."""
+
+    def now(self) -> float:
+        """Current time [s]."""
+        ...
+
+    def sleep_until(self, t: float, stop: threading.Event | None = None) -> bool:
+        """Block until ``now() >= t``; False if ``stop`` was set first (then return at once)."""
+        ...
+
+
+class WallClock:
+    """The host's clock, ``time.time()`` [s]."""
+
+    speed = 1.0
+
+    def now(self) -> float:
+        return time.time()
+
+    def sleep_until(self, t: float, stop: threading.Event | None = None) -> bool:
+        stop = stop or threading.Event()
+        while True:
+            remaining = t - time.time()
+            if remaining <= 0:
+                return not stop.is_set()
+            if stop.wait(min(remaining, 0.5)):
+                return False
+
+
+class SimClock:
+    """Simulated time fed by `feed` (from ``<ns>/clock`` messages)."""
+
+    def __init__(self, max_lead: float = 0.05) -> None:
+        self.max_lead = max_lead
+        self._cond = threading.Condition()
+        self._t = 0.0
+        self._speed = 1.0
+        self._mono = time.monotonic()
+        self._started = False
+        self._last_feed_wall = 0.0
+
+    @property
+    def speed(self) -> float:
+        """Announced real-time factor of the simulation."""
+        return self._speed
+
+    @property
+    def started(self) -> bool:
+        """Whether any clock message arrived yet."""
+        return self._started
+
+    def feed(self, t: float, speed: float) -> None:
+        """Take a clock message: simulated time ``t`` [s] running at ``speed`` x real time.
+
+        Time never goes backwards: an older message than the last one is ignored.
+        """
+        with self._cond:
+            if t < self._t:
+                return
+            self._t = t
+            self._speed = speed
+            self._mono = time.monotonic()
+            self._last_feed_wall = self._mono
+            self._started = True
+            self._cond.notify_all()
+
+    def seconds_since_feed(self) -> float:
+        """Wall-clock seconds since the last clock message (inf before the first)."""
+        if not self._started:
+            return float("inf")
+        return time.monotonic() - self._last_feed_wall
+
+    def now(self) -> float:
+        with self._cond:
+            lead = (time.monotonic() - self._mono) * self._speed
+            return self._t + min(lead, self.max_lead) if self._started else self._t
+
+    def wait_started(self, timeout: float, stop: threading.Event | None = None) -> bool:
+        """Wait up to ``timeout`` wall seconds for the first clock message."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not self._started:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or (stop is not None and stop.is_set()):
+                    return False
+                self._cond.wait(min(remaining, 0.1))
+        return True
+
+    def sleep_until(self, t: float, stop: threading.Event | None = None) -> bool:
+        while True:
+            if stop is not None and stop.is_set():
+                return False
+            now = self.now()
+            if now >= t:
+                return True
+            # Wake when the clock moves or when extrapolation would reach t; short cap so a
+            # stop request is seen quickly.
+            wall_wait = (t - now) / max(self._speed, 1e-3)
+            with self._cond:
+                self._cond.wait(min(max(wall_wait, 1e-4), 0.05))
+
+
+class ManualClock:
+    """A clock set by hand; ``sleep_until`` advances it (nothing else runs meanwhile)."""
+
+    speed = 1.0
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def now(self) -> float:
+        return self.t
+
+    def set(self, t: float) -> None:
+        self.t = t
+
+    def sleep_until(self, t: float, stop: threading.Event | None = None) -> bool:
+        if stop is not None and stop.is_set():
+            return False
+        self.t = max(self.t, t)
+        return True

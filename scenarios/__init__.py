@@ -1,0 +1,1 @@
+"""Shipped scenario files (YAML), the thesis experiments first; see README.md."""

@@ -1,0 +1,21 @@
+# Thesis experiment 3.2 (section 6.5): Rosie 0 and Rosie 1 each driven by an operator, no
+# person in the workspace, communication-free. The thesis does not list the start regions of
+# 3.2 ("the starting regions differ from the last example"); these are ours.
+name: exp3-hil-two
+namespace: fleet
+duration: 150
+coordination: comm_free
+workspace:
+  rows: 5
+  cols: 6
+  cell: 1.0
+  origin: R15
+  blocked: []
+  labels: {}
+robots:
+  - {id: rosie0, start: R7,  task: "[]<> R8 && []<> R20",  priority: 0}
+  - {id: rosie1, start: R29, task: "[]<> R22 && []<> R28", priority: 1}
+  - {id: rosie2, start: R11, task: "[]<> R10 && []<> R11", priority: 2}
+hil:
+  v_max: 0.5
+  w_max: 0.8

@@ -1,0 +1,283 @@
+"""The bus over a real router process: plain and secured (mTLS + access control)."""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from protocol import keys
+from protocol.bus import (
+    BusError,
+    LatestInbox,
+    config_path,
+    declare_publisher,
+    declare_token,
+    load_config,
+    open_session,
+    publish,
+    subscribe,
+    watch_liveliness,
+)
+from protocol.messages import EStop, Pose, Twist, encode
+from tests.harness import ProcessGroup, free_port, ltl_fleet_command, wait_until
+
+pytestmark = pytest.mark.process
+
+NS = "fleet"
+
+
+def _twist(robot: str, seq: int = 0) -> Twist:
+    return Twist(t=float(seq), seq=seq, robot=robot, vx=0.1, vy=0.0, w=0.0, source="auto")
+
+
+class Received:
+    """Thread-safe list of (key, message) with a polling helper."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, object]] = []
+        self.rejected: list[tuple[str, str]] = []
+        self._lock = threading.Lock()
+
+    def on_message(self, key: str, msg: object) -> None:
+        with self._lock:
+            self.items.append((key, msg))
+
+    def on_reject(self, key: str, err: Exception) -> None:
+        with self._lock:
+            self.rejected.append((key, str(err)))
+
+    def key_list(self) -> list[str]:
+        with self._lock:
+            return [k for k, _ in self.items]
+
+
+def _client(
+    endpoint: str, config: str | Path = "broker_config/client.json5", identity: str | None = None
+):
+    return open_session(load_config(config, connect=[endpoint], identity=identity))
+
+
+def test_router_carries_messages_between_two_clients(router: str) -> None:
+    with _client(router) as a, _client(router) as b:
+        got = Received()
+        sub = subscribe(b, keys.robot_all(NS), got.on_message, on_reject=got.on_reject)
+        pub = declare_publisher(a, keys.cmd_vel(NS, "rosie0"))
+        # Discovery takes a moment: publish until the first sample arrives (bounded).
+        assert wait_until(lambda: (publish(pub, _twist("rosie0")), got.items)[1], 10.0)
+        for seq in range(1, 6):
+            publish(pub, _twist("rosie0", seq))
+        assert wait_until(lambda: got.items[-1][1].seq == 5, 5.0)
+        assert all(k == "fleet/robot/rosie0/cmd_vel" for k in got.key_list())
+        assert [m.seq for _, m in got.items][-5:] == [1, 2, 3, 4, 5]  # in order, none lost
+        # A malformed payload is rejected and counted, never delivered or raised.
+        a.put(keys.cmd_vel(NS, "rosie0"), b"\xc1garbage")
+        assert wait_until(lambda: got.rejected, 5.0)
+        assert got.rejected[0][0] == "fleet/robot/rosie0/cmd_vel"
+        sub.undeclare()
+
+
+def test_latest_inbox_keeps_newest_per_key_and_counts_rejections(router: str) -> None:
+    def accept(key: str, msg: object) -> str | None:
+        body = keys.parse(key).ident
+        return None if msg.body == body else f"body {msg.body!r} on {key}"
+
+    inbox = LatestInbox(accept)
+    with _client(router) as a, _client(router) as b:
+        sub = subscribe(b, keys.mocap_all(NS), inbox.on_message, Pose, inbox.on_reject)
+        key = keys.mocap(NS, "rosie0")
+        pub = declare_publisher(a, key)
+
+        def pose(t: float, body: str = "rosie0") -> Pose:
+            return Pose(t=t, body=body, x=t, y=0.0, yaw=0.0)
+
+        assert wait_until(lambda: (publish(pub, pose(0.0)), inbox.get(key))[1], 10.0)
+        for i in range(1, 20):
+            publish(pub, pose(float(i)))
+        assert wait_until(lambda: inbox.get(key).t == 19.0, 5.0)
+        publish(pub, pose(20.0, body="rosie1"))  # another robot's id on rosie0's key
+        a.put(key, encode(_twist("rosie0")))  # wrong message type on a pose key
+        assert wait_until(lambda: sum(inbox.rejected.values()) >= 2, 5.0)
+        assert inbox.get(key).t == 19.0
+        rejections = inbox.take_rejections()
+        assert rejections[key][0] == 2
+        sub.undeclare()
+
+
+def test_liveliness_token_vanishes_when_process_dies(router: str, procs: ProcessGroup) -> None:
+    seen: dict[str, bool] = {}
+    with _client(router) as watcher:
+        sub = watch_liveliness(
+            watcher, NS, lambda role, ident, alive: seen.__setitem__(ident, alive)
+        )
+        with _client(router) as agent:
+            token = declare_token(agent, NS, "agent", "rosie0")
+            assert wait_until(lambda: seen.get("rosie0") is True, 5.0)
+            token.undeclare()
+            assert wait_until(lambda: seen.get("rosie0") is False, 5.0)
+        # A process killed with SIGKILL: the router's lease (1 s) notices it.
+        script = (
+            "import time, zenoh\n"
+            "from protocol.bus import load_config, open_session, declare_token\n"
+            f"s = open_session(load_config(connect=['{router}']))\n"
+            "t = declare_token(s, 'fleet', 'agent', 'rosie1')\n"
+            "print('token', flush=True)\n"
+            "time.sleep(60)\n"
+        )
+        import sys
+
+        procs.start("holder", [sys.executable, "-c", script])
+        assert procs.wait_for_output("holder", "token", 20.0), procs.describe()
+        assert wait_until(lambda: seen.get("rosie1") is True, 5.0)
+        t0 = time.monotonic()
+        procs.stop("holder", sig=9)
+        assert wait_until(lambda: seen.get("rosie1") is False, 5.0)
+        assert time.monotonic() - t0 < 3.0
+        sub.undeclare()
+
+
+def test_unreachable_router_is_one_clear_error() -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    config = load_config(connect=[endpoint])
+    config.insert_json5("connect/timeout_ms", "500")
+    with pytest.raises(BusError) as err:
+        open_session(config)
+    assert endpoint in str(err.value) and "ltl-fleet router" in str(err.value)
+
+
+def test_missing_config_file_is_named() -> None:
+    with pytest.raises(BusError) as err:
+        load_config("no/such/config.json5")
+    assert str(err.value) == "no/such/config.json5: no such Zenoh config file"
+
+
+def test_invalid_config_names_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json5"
+    bad.write_text('{mode: "routr"}')
+    with pytest.raises(BusError) as err:
+        load_config(bad)
+    assert str(err.value).startswith(f"{bad}: invalid Zenoh config: unknown variant `routr`")
+
+
+def test_router_port_in_use_is_one_line(procs: ProcessGroup, router: str) -> None:
+    result = subprocess.run(
+        [*ltl_fleet_command(), "router", "--listen", router],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"ltl-fleet router: error: cannot listen on {router}")
+    assert "Address already in use" in lines[0]
+
+
+# -- secured bus ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cert_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("certs")
+    script = config_path("broker_config/secure/make_certs.sh")
+    subprocess.run(
+        ["bash", str(script), str(out), "router", "operator", "rosie0", "rosie1"],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
+    return out
+
+
+@pytest.fixture
+def secure_router(procs: ProcessGroup, cert_dir: Path) -> str:
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    procs.start(
+        "secure-router",
+        [
+            *ltl_fleet_command(),
+            "router",
+            "--config",
+            "broker_config/secure/router.json5",
+            "--listen",
+            endpoint,
+        ],
+        env={"LTL_FLEET_CERT_DIR": str(cert_dir)},
+    )
+    assert procs.wait_for_output("secure-router", "router listening on", 20.0), procs.describe()
+    return endpoint
+
+
+SECURE_CLIENT = "broker_config/secure/client.json5"
+
+
+def _secure_client(endpoint: str, cert_dir: Path, identity: str, monkeypatch) -> zenoh.Session:
+    monkeypatch.setenv("LTL_FLEET_CERT_DIR", str(cert_dir))
+    monkeypatch.delenv("LTL_FLEET_IDENTITY", raising=False)
+    return _client(endpoint, SECURE_CLIENT, identity=identity)
+
+
+def test_client_without_certificate_is_refused(
+    secure_router: str, cert_dir: Path, tmp_path: Path
+) -> None:
+    conf = tmp_path / "nocert.json5"
+    conf.write_text(
+        f'{{mode: "client", connect: {{endpoints: ["{secure_router}"], timeout_ms: 2000}},'
+        " scouting: {multicast: {enabled: false}},"
+        f' transport: {{link: {{tls: {{root_ca_certificate: "{cert_dir}/ca.pem"}}}}}}}}'
+    )
+    with pytest.raises(BusError) as err:
+        open_session(load_config(conf))
+    assert "cannot reach the Zenoh router" in str(err.value)
+
+
+def test_robot_certificate_publishes_only_its_own_keys(
+    secure_router: str, cert_dir: Path, monkeypatch
+) -> None:
+    got = Received()
+    with (
+        _secure_client(secure_router, cert_dir, "operator", monkeypatch) as operator,
+        _secure_client(secure_router, cert_dir, "rosie0", monkeypatch) as rosie0,
+    ):
+        sub = subscribe(operator, keys.everything(NS), got.on_message, on_reject=got.on_reject)
+        own = declare_publisher(rosie0, keys.cmd_vel(NS, "rosie0"))
+        other = declare_publisher(rosie0, keys.cmd_vel(NS, "rosie1"))
+        estop = declare_publisher(rosie0, keys.estop(NS))
+        # Its own cmd_vel gets through (publish until discovery completes) ...
+        assert wait_until(lambda: (publish(own, _twist("rosie0")), got.items)[1], 10.0)
+        # ... rosie1's cmd_vel and the e-stop release never do.
+        for seq in range(20):
+            publish(other, _twist("rosie1", seq))
+            publish(estop, EStop(t=float(seq), engaged=False, source="rosie0", reason="release"))
+            publish(own, _twist("rosie0", 100 + seq))
+        assert wait_until(lambda: any(getattr(m, "seq", 0) == 119 for _, m in got.items), 5.0)
+        time.sleep(0.2)
+        assert set(got.key_list()) == {"fleet/robot/rosie0/cmd_vel"}
+        sub.undeclare()
+
+
+def test_robot_certificate_cannot_subscribe_to_other_robots_commands(
+    secure_router: str, cert_dir: Path, monkeypatch
+) -> None:
+    got = Received()
+    with (
+        _secure_client(secure_router, cert_dir, "rosie0", monkeypatch) as rosie0,
+        _secure_client(secure_router, cert_dir, "rosie1", monkeypatch) as rosie1,
+    ):
+        spy = subscribe(rosie0, keys.cmd_vel(NS, "rosie1"), got.on_message)
+        probe = Received()
+        own_sub = subscribe(rosie0, keys.cmd_vel(NS, "rosie0"), probe.on_message)
+        pub1 = declare_publisher(rosie1, keys.cmd_vel(NS, "rosie1"))
+        pub0 = declare_publisher(rosie1, keys.cmd_vel(NS, "rosie0"))  # denied at ingress too
+        for seq in range(30):
+            publish(pub1, _twist("rosie1", seq))
+            publish(pub0, _twist("rosie0", seq))
+            time.sleep(0.02)
+        time.sleep(0.3)
+        assert got.items == [] and probe.items == []
+        spy.undeclare()
+        own_sub.undeclare()

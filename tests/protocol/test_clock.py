@@ -1,0 +1,63 @@
+"""Clocks: the simulated clock follows its feed, extrapolates boundedly and wakes sleepers."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from protocol.clock import ManualClock, SimClock, WallClock
+
+
+def test_wall_clock_sleeps_and_stops() -> None:
+    clock = WallClock()
+    t0 = clock.now()
+    assert clock.sleep_until(t0 + 0.05)
+    assert clock.now() >= t0 + 0.05
+    stop = threading.Event()
+    stop.set()
+    assert not clock.sleep_until(clock.now() + 10.0, stop)
+
+
+def test_sim_clock_follows_feed_and_never_runs_away() -> None:
+    clock = SimClock(max_lead=0.05)
+    assert not clock.started and clock.now() == 0.0
+    clock.feed(10.0, speed=4.0)
+    assert 10.0 <= clock.now() <= 10.05
+    time.sleep(0.1)  # 0.4 s of sim time would pass at x4, but the lead is capped
+    assert clock.now() <= 10.05 + 1e-9
+    clock.feed(9.0, speed=4.0)  # older message: ignored, time never goes backwards
+    assert clock.now() >= 10.0
+
+
+def test_sim_clock_sleep_wakes_on_feed() -> None:
+    clock = SimClock()
+    clock.feed(1.0, speed=1.0)
+    woke = threading.Event()
+
+    def sleeper() -> None:
+        clock.sleep_until(5.0)
+        woke.set()
+
+    thread = threading.Thread(target=sleeper)
+    thread.start()
+    time.sleep(0.05)
+    assert not woke.is_set()
+    clock.feed(5.0, speed=1.0)
+    assert woke.wait(1.0)
+    thread.join(1.0)
+
+
+def test_sim_clock_sleep_honours_stop() -> None:
+    clock = SimClock()
+    stop = threading.Event()
+    threading.Timer(0.05, stop.set).start()
+    t0 = time.monotonic()
+    assert not clock.sleep_until(100.0, stop)
+    assert time.monotonic() - t0 < 1.0
+
+
+def test_manual_clock() -> None:
+    clock = ManualClock(2.0)
+    assert clock.sleep_until(3.5) and clock.now() == 3.5
+    clock.set(4.0)
+    assert clock.now() == 4.0

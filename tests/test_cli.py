@@ -1,0 +1,66 @@
+"""The `ltl-fleet` CLI: every subcommand exists with --help; errors are one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from fleet.cli import COMMANDS, main
+from tests.harness import ltl_fleet_command
+
+
+def run(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*ltl_fleet_command(), *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def test_every_subcommand_has_help() -> None:
+    names = {c.name for c in COMMANDS}
+    assert names == {
+        "router", "plan", "run", "agent", "sim", "record", "report", "joystick",
+        "mocap-qualisys", "hebi-bridge", "validate",
+    }  # fmt: skip
+    for command in COMMANDS:
+        with pytest.raises(SystemExit) as exit_:
+            main([command.name, "--help"])
+        assert exit_.value.code == 0
+
+
+def test_pending_commands_say_which_issue_brings_them(capsys) -> None:
+    for command in COMMANDS:
+        if command.pending:
+            assert main([command.name]) == 3
+            assert command.pending in capsys.readouterr().err
+
+
+def test_validate_prints_the_parsed_scenario() -> None:
+    result = run("validate", "exp1_local")
+    assert result.returncode == 0, result.stderr
+    assert "scenario exp1-local-communication" in result.stdout
+    assert "rosie0     start R7" in result.stdout
+    result = run("validate", "exp2_local", "--json")
+    data = json.loads(result.stdout)
+    assert [r["id"] for r in data["robots"]] == ["rosie0", "rosie1", "rosie2"]
+    assert data["workspace"]["origin"] == "R15"
+
+
+def test_validate_error_is_one_line(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        "name: x\nworkspace: {rows: 2, cols: 2}\nrobots:\n  - {id: a, start: R9, task: x}\n"
+    )
+    result = run("validate", str(bad))
+    assert result.returncode == 1
+    assert result.stderr.strip() == (
+        f"ltl-fleet validate: error: {bad}: robots[0].start: "
+        "unknown region 'R9' (regions are R1..R4)"
+    )
+    assert "Traceback" not in result.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path) -> None:
+    result = run("--debug", "validate", str(tmp_path / "missing.yaml"))
+    assert result.returncode == 1 and "Traceback" in result.stderr
