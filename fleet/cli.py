@@ -47,15 +47,8 @@ COMMANDS: tuple[Command, ...] = (
         "issue 5",
     ),
     Command("agent", "agents.node", "run one robot's agent (planner + MPC) on the bus", "issue 5"),
-    Command(
-        "sim", "sim.node", "run the simulator: kinematics, humans, mocap poses, clock", "issue 5"
-    ),
-    Command(
-        "record",
-        "fleet.recorder",
-        "record every message of a namespace into an MCAP file",
-        "issue 5",
-    ),
+    Command("sim", "sim.node", "run the simulator: kinematics, humans, mocap poses, clock"),
+    Command("record", "fleet.recorder", "record every message of a namespace into an MCAP file"),
     Command("report", "fleet.report", "figures and metrics from a recorded run", "issue 6"),
     Command(
         "joystick", "hil.node", "drive a robot with a gamepad, the keyboard or a script", "issue 7"

@@ -30,6 +30,7 @@ __all__ = [
     "alive_all",
     "clock",
     "cmd_vel",
+    "cmd_vel_all",
     "estop",
     "event",
     "everything",
@@ -98,6 +99,11 @@ def mocap_all(ns: str) -> str:
 def cmd_vel(ns: str, robot_id: str) -> str:
     """``<ns>/robot/<id>/cmd_vel``: body-frame velocity command."""
     return _robot(ns, robot_id, "cmd_vel")
+
+
+def cmd_vel_all(ns: str) -> str:
+    """``<ns>/robot/*/cmd_vel``: every robot's commands (simulator)."""
+    return f"{validate_chunk(ns, 'namespace')}/robot/*/cmd_vel"
 
 
 def state(ns: str, robot_id: str) -> str:

@@ -196,8 +196,9 @@ class LocalMpcParams:
     """P_o, weight of the obstacle term; larger than P_ot (safety over task)."""
     p_trap: float = 0.5
     """P_ot, weight of the trap-state term."""
-    obstacle_gate: float = 1.2
-    """[m] obstacle terms vanish beyond this distance."""
+    obstacle_gate: float = 0.8
+    """[m] obstacle terms vanish beyond this distance (default: the sensing radius, so a
+    term switches on continuously when a body comes into view)."""
     trap_gate: float = 0.5
     """[m] trap terms vanish beyond this distance to the trap region."""
     v_max: float = 0.25
@@ -661,10 +662,14 @@ _TOP_LEVEL = (
 
 
 def parse_scenario(
-    document: Any, source: str = "<scenario>", base_dir: Path | None = None
+    document: Any,
+    source: str = "<scenario>",
+    base_dir: Path | None = None,
+    check_files: bool = True,
 ) -> Scenario:
     """Validate an already-parsed YAML document; ``source`` names it in errors and
-    ``base_dir`` resolves relative files (teleop scripts)."""
+    ``base_dir`` resolves relative files (teleop scripts), which must exist unless
+    ``check_files`` is false (a scenario read back from a recording)."""
     root = _Node(document, "", source)
     if not isinstance(document, dict):
         raise ScenarioError(
@@ -824,7 +829,7 @@ def parse_scenario(
         script = Path(tn.get("script").text())
         if not script.is_absolute() and base_dir is not None:
             script = base_dir / script
-        if not script.is_file():
+        if check_files and not script.is_file():
             raise tn.get("script").error(f"no such teleop script file: {script}")
         teleop.append(TeleopSpec(rnode.value, script))
 

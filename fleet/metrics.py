@@ -1,0 +1,232 @@
+"""Run metrics from the bus messages alone: the same code feeds the launcher's live progress
+line, writes ``summary.json`` and backs ``ltl-fleet report``.
+
+`RunMetrics.feed(key, message)` takes every sample in time order (live from the bus or read
+back from a recording); `summary()` returns::
+
+    {"scenario", "duration", "collisions",
+     "min_distance": {"robot_robot", "robot_human"},
+     "robots": {"<id>": {"visits": {"<region>": n}, "suffix_cycles": n, "conflicts": n,
+                         "replans": n, "replan_ms": {"p50", "p99", "max"}, "violations": n,
+                         "deadlocks": n}}}
+
+Region visits and task violations are computed independently of what the agents claim:
+from the mocap poses (region entered = the region of the pose changed) and, for violations,
+by running the robot's own Büchi automaton on the observed region trace (`TaskMonitor`):
+every entry after which no accepting run remains possible counts as one violation (entering
+R20 under ``[] !R20``). Collisions are the simulator's (it knows the true poses).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from protocol import keys
+from protocol.messages import Event, Message, Pose, RobotState
+from protocol.scenario import Scenario
+
+__all__ = ["RobotMetrics", "RunMetrics", "percentiles"]
+
+PAIR_WINDOW = 0.05
+"""[s] two poses closer in time than this are compared for the least distance."""
+
+
+def percentiles(values: list[float]) -> dict[str, float | None]:
+    """p50, p99 and max of a list (None when empty)."""
+    if not values:
+        return {"p50": None, "p99": None, "max": None}
+    arr = np.asarray(values, dtype=float)
+    return {
+        "p50": round(float(np.percentile(arr, 50)), 3),
+        "p99": round(float(np.percentile(arr, 99)), 3),
+        "max": round(float(arr.max()), 3),
+    }
+
+
+@dataclass
+class RobotMetrics:
+    """What one robot did, as observed on the bus."""
+
+    region: str | None = None
+    visits: Counter[str] = field(default_factory=Counter)
+    suffix_cycles: int = 0
+    conflicts: int = 0
+    replans: int = 0
+    replan_ms: list[float] = field(default_factory=list)
+    violations: int = 0
+    deadlocks: int = 0
+    mode: str = ""
+    least_distance: float = math.inf
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "visits": dict(sorted(self.visits.items(), key=lambda kv: int(kv[0][1:]))),
+            "suffix_cycles": self.suffix_cycles,
+            "conflicts": self.conflicts,
+            "replans": self.replans,
+            "replan_ms": percentiles(self.replan_ms),
+            "violations": self.violations,
+            "deadlocks": self.deadlocks,
+            "least_distance": None
+            if math.isinf(self.least_distance)
+            else round(self.least_distance, 4),
+        }
+
+
+TaskMonitorFactory = Callable[[Scenario, str], Any]
+"""Builds, for a robot, an object with ``start(region)`` (the first region observed) and
+``enter(region) -> bool`` (True: that entry violated the task). Injected so this module needs
+no planner to be tested."""
+
+
+class RunMetrics:
+    """Accumulates the metrics of one run (see module docstring)."""
+
+    def __init__(self, scenario: Scenario, task_monitor: TaskMonitorFactory | None = None) -> None:
+        self.scenario = scenario
+        self.ns = scenario.namespace
+        self.robots = {r.id: RobotMetrics() for r in scenario.robots}
+        self._is_robot = {r.id: True for r in scenario.robots} | {
+            h.id: False for h in scenario.humans
+        }
+        self._monitors = (
+            {r.id: task_monitor(scenario, r.id) for r in scenario.robots} if task_monitor else {}
+        )
+        self._poses: dict[str, tuple[float, float, float]] = {}  # body -> (t, x, y)
+        self._collisions: set[tuple[float, frozenset[str]]] = set()
+        self.min_robot_robot = math.inf
+        self.min_robot_human = math.inf
+        self.t = 0.0
+        self.rejections: Counter[str] = Counter()
+
+    # -- feeding -----------------------------------------------------------------------------
+
+    def feed(self, key: str, message: Message | None) -> None:
+        """One bus sample (``message`` None: undecodable, counted per key)."""
+        if message is None:
+            self.rejections[key] += 1
+            return
+        self.t = max(self.t, message.t)
+        if isinstance(message, Pose):
+            self._on_pose(message)
+            return
+        try:
+            parsed = keys.parse(key)
+        except keys.KeyExprError:
+            return
+        if isinstance(message, Event):
+            self._on_event(parsed, message)
+        elif isinstance(message, RobotState) and parsed.ident in self.robots:
+            self.robots[parsed.ident].mode = message.mode
+
+    def _on_pose(self, pose: Pose) -> None:
+        body = pose.body
+        if not pose.tracked or body not in self._is_robot:
+            return
+        self._poses[body] = (pose.t, pose.x, pose.y)
+        for other, (t, x, y) in self._poses.items():
+            if other == body or abs(t - pose.t) > PAIR_WINDOW:
+                continue
+            d = math.hypot(x - pose.x, y - pose.y)
+            robot_a, robot_b = self._is_robot[body], self._is_robot[other]
+            if robot_a and robot_b:
+                self.min_robot_robot = min(self.min_robot_robot, d)
+            elif robot_a or robot_b:
+                self.min_robot_human = min(self.min_robot_human, d)
+            for who in (body, other):
+                if who in self.robots:
+                    self.robots[who].least_distance = min(self.robots[who].least_distance, d)
+        robot = self.robots.get(body)
+        if robot is None:
+            return
+        region = self.scenario.workspace.region_at(pose.x, pose.y)
+        if region is not None and region != robot.region:
+            if robot.region is not None:  # the start region is not a visit
+                robot.visits[region] += 1
+                monitor = self._monitors.get(body)
+                if monitor is not None and monitor.enter(region):
+                    robot.violations += 1
+            elif (monitor := self._monitors.get(body)) is not None:
+                monitor.start(region)
+            robot.region = region
+
+    def _on_event(self, parsed: keys.ParsedKey, event: Event) -> None:
+        if event.kind == "collision":
+            other = event.data.get("other")
+            if parsed.kind == "event" and isinstance(other, str):
+                self._collisions.add((round(event.t, 3), frozenset((parsed.ident, other))))
+            return
+        if event.kind == "reject":
+            key = event.data.get("key")
+            count = event.data.get("count")
+            if isinstance(key, str) and isinstance(count, int):
+                self.rejections[key] += count
+            return
+        robot = self.robots.get(parsed.ident) if parsed.kind == "event" else None
+        if robot is None:
+            return
+        if event.kind == "conflict":
+            robot.conflicts += 1
+        elif event.kind == "replan":
+            robot.replans += 1
+            latency = event.data.get("latency_ms")
+            if isinstance(latency, (int, float)):
+                robot.replan_ms.append(float(latency))
+        elif event.kind == "task":
+            cycles = event.data.get("suffix_cycles")
+            if isinstance(cycles, int):
+                robot.suffix_cycles = max(robot.suffix_cycles, cycles)
+        elif event.kind == "deadlock":
+            robot.deadlocks += 1
+
+    # -- results -----------------------------------------------------------------------------
+
+    @property
+    def collisions(self) -> int:
+        return len(self._collisions)
+
+    @property
+    def violations(self) -> int:
+        return sum(r.violations for r in self.robots.values())
+
+    def summary(self, duration: float | None = None) -> dict[str, Any]:
+        """The run's summary (the ``summary.json`` document)."""
+
+        def dist(d: float) -> float | None:
+            return None if math.isinf(d) else round(d, 4)
+
+        return {
+            "scenario": self.scenario.name,
+            "duration": round(self.t if duration is None else duration, 3),
+            "collisions": self.collisions,
+            "min_distance": {
+                "robot_robot": dist(self.min_robot_robot),
+                "robot_human": dist(self.min_robot_human),
+            },
+            "robots": {rid: m.as_dict() for rid, m in self.robots.items()},
+        }
+
+    def progress_line(self) -> str:
+        """One line for the launcher: sim time, per robot region, goals visited, conflicts,
+        least distance so far."""
+        from fleet.scene import task_goals
+
+        parts = [f"t={self.t:6.1f}s"]
+        for robot in self.scenario.robots:
+            m = self.robots[robot.id]
+            goals = task_goals(robot.task, self.scenario.workspace.regions)
+            seen = "/".join(f"{g}:{m.visits.get(g, 0)}" for g in goals) or "-"
+            least = "-" if math.isinf(m.least_distance) else f"{m.least_distance:.2f}"
+            parts.append(
+                f"{robot.id} {m.region or '?'} {m.mode or '-'} goals {seen} "
+                f"conf {m.conflicts} dmin {least}"
+            )
+        if self.collisions:
+            parts.append(f"COLLISIONS {self.collisions}")
+        return " | ".join(parts)

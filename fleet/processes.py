@@ -1,0 +1,110 @@
+"""Child processes of the launcher: start, wait for readiness, stop, and never leak.
+
+Each child runs in its own process group, so stopping it reaches whatever it started too,
+and nothing the launcher did not start is ever signalled. Output goes to a log file per
+child in the run directory (the launcher's terminal stays readable).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from protocol.errors import FleetError
+
+__all__ = ["Child", "ChildError", "ChildProcesses", "ltl_fleet_argv"]
+
+
+class ChildError(FleetError, RuntimeError):
+    """A child process failed to start or died; the message names it and its log."""
+
+
+def ltl_fleet_argv() -> list[str]:
+    """How to start ``ltl-fleet`` with this interpreter (the script next to it if any)."""
+    script = Path(sys.executable).with_name("ltl-fleet")
+    if script.is_file():
+        return [str(script)]
+    return [sys.executable, "-m", "fleet.cli"]
+
+
+@dataclass
+class Child:
+    """A started process, its command line and its log file."""
+
+    name: str
+    argv: list[str]
+    log: Path
+    proc: subprocess.Popen = field(repr=False)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self, last: int = 20) -> str:
+        try:
+            return "\n".join(self.log.read_text(errors="replace").splitlines()[-last:])
+        except OSError:
+            return ""
+
+
+class ChildProcesses:
+    """The launcher's children, stopped in reverse start order by `stop_all`."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.children: dict[str, Child] = {}
+
+    def start(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
+        log = self.log_dir / f"{name}.log"
+        full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+        with open(log, "wb") as out:
+            proc = subprocess.Popen(
+                argv, stdout=out, stderr=subprocess.STDOUT, env=full_env, start_new_session=True
+            )
+        child = Child(name, argv, log, proc)
+        self.children[name] = child
+        return child
+
+    def wait_ready(self, name: str, text: str, timeout: float) -> None:
+        """Wait until the child prints ``text``; `ChildError` if it dies or times out."""
+        child = self.children[name]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in child.output(200):
+                return
+            if not child.alive():
+                raise ChildError(
+                    f"{name} exited with status {child.proc.returncode} before it was ready "
+                    f"(log {child.log}):\n{child.output()}"
+                )
+            time.sleep(0.05)
+        raise ChildError(f"{name} was not ready within {timeout:g} s (log {child.log})")
+
+    def stop(self, name: str, timeout: float = 10.0) -> int | None:
+        """SIGTERM the child's group, wait up to ``timeout`` [s], then SIGKILL it."""
+        child = self.children.get(name)
+        if child is None:
+            return None
+        proc = child.proc
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+        return proc.returncode
+
+    def stop_all(self, timeout: float = 10.0) -> dict[str, int | None]:
+        return {name: self.stop(name, timeout) for name in reversed(list(self.children))}
+
+    def dead(self) -> list[Child]:
+        """Children that exited on their own."""
+        return [c for c in self.children.values() if not c.alive()]

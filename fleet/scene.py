@@ -1,0 +1,454 @@
+"""Foxglove (and Lichtblick) views of a run, as JSON with JSON Schemas (pure functions).
+
+The recorder writes these next to the raw bus messages so a recording opens in Foxglove
+with a 2-D scene (3D panel, top view) and plots:
+
+* ``/scene`` (``foxglove.SceneUpdate``): regions (blocked dark grey, task goals tinted, the
+  rest light), robots as cylinders of their radius with a heading arrow and a sensing-radius
+  ring, people as cylinders, each robot's committed (predicted) trajectory as a line;
+* ``/log`` (``foxglove.Log``): every event as a log line (collisions and faults as errors);
+* ``/plot/<robot>/cmd_vel``, ``/plot/<robot>/teleop`` (``ltl_fleet.Twist``): commands;
+* ``/plot/<robot>/state`` (``ltl_fleet.RobotState``): pose, region, mode, priority.
+
+All geometry is in the ``world`` frame (metres), z up.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+from protocol.messages import Event, RobotState, Teleop, Twist
+from protocol.scenario import Scenario
+
+__all__ = [
+    "LOG_SCHEMA",
+    "ROBOT_STATE_SCHEMA",
+    "SCENE_UPDATE_SCHEMA",
+    "TWIST_SCHEMA",
+    "log_entry",
+    "robot_state_plot",
+    "scene_update",
+    "task_goals",
+    "twist_plot",
+    "workspace_entity",
+]
+
+FRAME = "world"
+
+# -- JSON Schemas (the subset of Foxglove's schemas this module emits) ----------------------
+
+_NUM = {"type": "number"}
+_VEC3 = {
+    "type": "object",
+    "properties": {"x": _NUM, "y": _NUM, "z": _NUM},
+    "required": ["x", "y", "z"],
+}
+_QUAT = {
+    "type": "object",
+    "properties": {"x": _NUM, "y": _NUM, "z": _NUM, "w": _NUM},
+    "required": ["x", "y", "z", "w"],
+}
+_COLOR = {
+    "type": "object",
+    "properties": {"r": _NUM, "g": _NUM, "b": _NUM, "a": _NUM},
+    "required": ["r", "g", "b", "a"],
+}
+_POSE = {
+    "type": "object",
+    "properties": {"position": _VEC3, "orientation": _QUAT},
+    "required": ["position", "orientation"],
+}
+_TIME = {
+    "type": "object",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0},
+    },
+}
+
+
+def _array(item: dict) -> dict:
+    return {"type": "array", "items": item}
+
+
+_CUBE = {"type": "object", "properties": {"pose": _POSE, "size": _VEC3, "color": _COLOR}}
+_CYLINDER = {
+    "type": "object",
+    "properties": {
+        "pose": _POSE,
+        "size": _VEC3,
+        "bottom_scale": _NUM,
+        "top_scale": _NUM,
+        "color": _COLOR,
+    },
+}
+_ARROW = {
+    "type": "object",
+    "properties": {
+        "pose": _POSE,
+        "shaft_length": _NUM,
+        "shaft_diameter": _NUM,
+        "head_length": _NUM,
+        "head_diameter": _NUM,
+        "color": _COLOR,
+    },
+}
+_LINE = {
+    "type": "object",
+    "properties": {
+        "type": {"type": "integer"},
+        "pose": _POSE,
+        "thickness": _NUM,
+        "scale_invariant": {"type": "boolean"},
+        "points": _array(_VEC3),
+        "color": _COLOR,
+        "colors": _array(_COLOR),
+        "indices": _array({"type": "integer"}),
+    },
+}
+_TEXT = {
+    "type": "object",
+    "properties": {
+        "pose": _POSE,
+        "billboard": {"type": "boolean"},
+        "font_size": _NUM,
+        "scale_invariant": {"type": "boolean"},
+        "color": _COLOR,
+        "text": {"type": "string"},
+    },
+}
+_ENTITY = {
+    "type": "object",
+    "properties": {
+        "timestamp": _TIME,
+        "frame_id": {"type": "string"},
+        "id": {"type": "string"},
+        "lifetime": _TIME,
+        "frame_locked": {"type": "boolean"},
+        "metadata": _array(
+            {
+                "type": "object",
+                "properties": {"key": {"type": "string"}, "value": {"type": "string"}},
+            }
+        ),
+        "arrows": _array(_ARROW),
+        "cubes": _array(_CUBE),
+        "spheres": _array(_CUBE),
+        "cylinders": _array(_CYLINDER),
+        "lines": _array(_LINE),
+        "triangles": _array({"type": "object"}),
+        "texts": _array(_TEXT),
+        "models": _array({"type": "object"}),
+    },
+}
+SCENE_UPDATE_SCHEMA = {
+    "title": "foxglove.SceneUpdate",
+    "type": "object",
+    "properties": {
+        "deletions": _array(
+            {
+                "type": "object",
+                "properties": {
+                    "timestamp": _TIME,
+                    "type": {"type": "integer"},
+                    "id": {"type": "string"},
+                },
+            }
+        ),
+        "entities": _array(_ENTITY),
+    },
+}
+LOG_SCHEMA = {
+    "title": "foxglove.Log",
+    "type": "object",
+    "properties": {
+        "timestamp": _TIME,
+        "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+        "message": {"type": "string"},
+        "name": {"type": "string"},
+        "file": {"type": "string"},
+        "line": {"type": "integer"},
+    },
+}
+TWIST_SCHEMA = {
+    "title": "ltl_fleet.Twist",
+    "description": "A velocity command or teleop input in the robot's body frame",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number", "description": "clock time [s]"},
+        "vx": {"type": "number", "description": "[m/s], body x (forward)"},
+        "vy": {"type": "number", "description": "[m/s], body y (left)"},
+        "w": {"type": "number", "description": "[rad/s], counter-clockwise"},
+        "speed": {"type": "number", "description": "hypot(vx, vy) [m/s]"},
+        "source": {"type": "string", "description": "auto, human, mixed, stop, or teleop"},
+    },
+}
+ROBOT_STATE_SCHEMA = {
+    "title": "ltl_fleet.RobotState",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number"},
+        "x": {"type": "number", "description": "[m] world"},
+        "y": {"type": "number", "description": "[m] world"},
+        "yaw": {"type": "number", "description": "[rad] world"},
+        "region": {"type": "string"},
+        "mode": {"type": "string"},
+        "priority": {"type": "integer"},
+    },
+}
+
+# -- builders ------------------------------------------------------------------------------
+
+
+def _time(t: float) -> dict[str, int]:
+    t = max(t, 0.0)
+    sec = math.floor(t)
+    return {"sec": int(sec), "nsec": min(round((t - sec) * 1e9), 999_999_999)}
+
+
+def _rgba(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def _pose(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> dict[str, Any]:
+    return {
+        "position": {"x": x, "y": y, "z": z},
+        "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2), "w": math.cos(yaw / 2)},
+    }
+
+
+_PALETTE = [
+    (0.12, 0.47, 0.71),
+    (1.0, 0.50, 0.05),
+    (0.17, 0.63, 0.17),
+    (0.84, 0.15, 0.16),
+    (0.58, 0.40, 0.74),
+    (0.55, 0.34, 0.29),
+    (0.89, 0.47, 0.76),
+    (0.50, 0.50, 0.50),
+]
+
+
+def robot_color(index: int) -> tuple[float, float, float]:
+    """The colour of the ``index``-th robot, shared by the scene and the report's figures."""
+    return _PALETTE[index % len(_PALETTE)]
+
+
+def task_goals(task: str, regions: tuple[str, ...]) -> tuple[str, ...]:
+    """Regions a task asks to visit (those under ``[]<>``/``GF``/``<>``/``F``), for display
+    only: forbidden regions (``[] !R20``) are not goals."""
+    known = set(regions)
+    found = re.findall(r"(?:\[\]\s*<>|G\s*F|<>|F)\s*\(?\s*(R\d+)", task)
+    return tuple(dict.fromkeys(r for r in found if r in known))
+
+
+def workspace_entity(scenario: Scenario) -> dict[str, Any]:
+    """The static scene: one flat cube per region and its name."""
+    ws = scenario.workspace
+    goals: dict[str, int] = {}
+    for i, robot in enumerate(scenario.robots):
+        for g in task_goals(robot.task, ws.regions):
+            goals.setdefault(g, i)
+    cubes, texts = [], []
+    for name in ws.regions:
+        cx, cy = ws.center(name)
+        if name in ws.blocked:
+            color = _rgba(0.25, 0.25, 0.25, 0.9)
+        elif name in goals:
+            r, g, b = robot_color(goals[name])
+            color = _rgba(r, g, b, 0.25)
+        else:
+            color = _rgba(0.9, 0.9, 0.9, 0.35)
+        size = ws.cell * 0.98
+        cubes.append(
+            {
+                "pose": _pose(cx, cy, -0.01),
+                "size": {"x": size, "y": size, "z": 0.01},
+                "color": color,
+            }
+        )
+        texts.append(
+            {
+                "pose": _pose(cx - 0.35 * ws.cell, cy + 0.35 * ws.cell, 0.02),
+                "billboard": True,
+                "font_size": 14.0,
+                "scale_invariant": True,
+                "color": _rgba(0.2, 0.2, 0.2, 1.0),
+                "text": name,
+            }
+        )
+    return {
+        "timestamp": _time(0.0),
+        "frame_id": FRAME,
+        "id": "workspace",
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": False,
+        "metadata": [{"key": "scenario", "value": scenario.name}],
+        "cubes": cubes,
+        "texts": texts,
+    }
+
+
+def scene_update(
+    t: float,
+    scenario: Scenario,
+    poses: dict[str, tuple[float, float, float]],
+    states: dict[str, RobotState],
+    include_workspace: bool = False,
+) -> dict[str, Any]:
+    """A scene at time ``t`` [s]: bodies at their latest ``poses`` (x, y, yaw) and each
+    robot's committed trajectory from its latest state."""
+    entities = [workspace_entity(scenario)] if include_workspace else []
+    for i, robot in enumerate(scenario.robots):
+        pose = poses.get(robot.id)
+        if pose is None:
+            continue
+        x, y, yaw = pose
+        r, g, b = robot_color(i)
+        p = robot.params
+        ring = [
+            {
+                "x": x + p.sensing_radius * math.cos(a),
+                "y": y + p.sensing_radius * math.sin(a),
+                "z": 0.01,
+            }
+            for a in (2 * math.pi * k / 48 for k in range(49))
+        ]
+        lines = [
+            {
+                "type": 0,
+                "pose": _pose(0.0, 0.0),
+                "thickness": 1.5,
+                "scale_invariant": True,
+                "points": ring,
+                "color": _rgba(r, g, b, 0.5),
+                "colors": [],
+                "indices": [],
+            }
+        ]
+        state = states.get(robot.id)
+        if state is not None and state.trajectory:
+            lines.append(
+                {
+                    "type": 0,
+                    "pose": _pose(0.0, 0.0),
+                    "thickness": 3.0,
+                    "scale_invariant": True,
+                    "points": [{"x": px, "y": py, "z": 0.02} for _, px, py in state.trajectory],
+                    "color": _rgba(r, g, b, 0.9),
+                    "colors": [],
+                    "indices": [],
+                }
+            )
+        entities.append(
+            {
+                "timestamp": _time(t),
+                "frame_id": FRAME,
+                "id": f"robot/{robot.id}",
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": False,
+                "metadata": [
+                    {"key": "region", "value": state.region if state else ""},
+                    {"key": "mode", "value": state.mode if state else ""},
+                ],
+                "cylinders": [
+                    {
+                        "pose": _pose(x, y, 0.1, yaw),
+                        "size": {"x": 2 * p.radius, "y": 2 * p.radius, "z": 0.2},
+                        "bottom_scale": 1.0,
+                        "top_scale": 1.0,
+                        "color": _rgba(r, g, b, 0.85),
+                    }
+                ],
+                "arrows": [
+                    {
+                        "pose": _pose(x, y, 0.22, yaw),
+                        "shaft_length": 0.8 * p.radius,
+                        "shaft_diameter": 0.04,
+                        "head_length": 0.1,
+                        "head_diameter": 0.1,
+                        "color": _rgba(1.0, 1.0, 1.0, 1.0),
+                    }
+                ],
+                "lines": lines,
+                "texts": [
+                    {
+                        "pose": _pose(x, y, 0.35),
+                        "billboard": True,
+                        "font_size": 14.0,
+                        "scale_invariant": True,
+                        "color": _rgba(0.0, 0.0, 0.0, 1.0),
+                        "text": robot.id if state is None else f"{robot.id} {state.mode}",
+                    }
+                ],
+            }
+        )
+    for h in scenario.humans:
+        pose = poses.get(h.id)
+        if pose is None:
+            continue
+        x, y, _ = pose
+        entities.append(
+            {
+                "timestamp": _time(t),
+                "frame_id": FRAME,
+                "id": f"human/{h.id}",
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": False,
+                "metadata": [],
+                "cylinders": [
+                    {
+                        "pose": _pose(x, y, 0.85),
+                        "size": {"x": 2 * h.radius, "y": 2 * h.radius, "z": 1.7},
+                        "bottom_scale": 1.0,
+                        "top_scale": 1.0,
+                        "color": _rgba(0.95, 0.75, 0.1, 0.8),
+                    }
+                ],
+            }
+        )
+    return {"deletions": [], "entities": entities}
+
+
+def twist_plot(msg: Twist | Teleop) -> dict[str, Any]:
+    """A command or teleop input as a plot sample."""
+    source = msg.source if isinstance(msg, Twist) else ("teleop" if msg.deadman else "released")
+    return {
+        "t": msg.t,
+        "vx": msg.vx,
+        "vy": msg.vy,
+        "w": msg.w,
+        "speed": math.hypot(msg.vx, msg.vy),
+        "source": source,
+    }
+
+
+def robot_state_plot(msg: RobotState) -> dict[str, Any]:
+    """A robot state as a plot sample."""
+    return {
+        "t": msg.t,
+        "x": msg.x,
+        "y": msg.y,
+        "yaw": msg.yaw,
+        "region": msg.region,
+        "mode": msg.mode,
+        "priority": msg.priority,
+    }
+
+
+_LEVELS = {"collision": 4, "fault": 4, "deadlock": 3, "replan_failed": 3, "reject": 3, "estop": 3}
+
+
+def log_entry(key: str, msg: Event) -> dict[str, Any]:
+    """An event as a Foxglove log line."""
+    detail = " ".join(f"{k}={v}" for k, v in msg.data.items())
+    return {
+        "timestamp": _time(msg.t),
+        "level": _LEVELS.get(msg.kind, 2),
+        "message": f"{msg.kind} {detail}".strip(),
+        "name": msg.source,
+        "file": key,
+        "line": 0,
+    }

@@ -1,0 +1,310 @@
+"""Safety filter (control barrier function) in closed loop with the exact kinematics, and
+against reference solvers."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import osqp
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from agents.control.errors import SettingsError, StateError
+from agents.control.kinematics import BodyTwist, world_to_body
+from agents.control.safety_filter import Body, FilterStatus, SafetyFilter
+from protocol.scenario import Scenario
+
+DT = 0.1
+
+
+@pytest.fixture
+def shield(exp1: Scenario) -> SafetyFilter:
+    return SafetyFilter(exp1.defaults, exp1.safety, DT)
+
+
+# -- pass-through and bounds ----------------------------------------------------------------
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    vx=st.floats(-0.35, 0.35),
+    vy=st.floats(-0.35, 0.35),
+    w=st.floats(-0.35, 0.35),
+    theta=st.floats(-math.pi, math.pi),
+    far=st.floats(0.81, 10.0),
+    bearing=st.floats(-math.pi, math.pi),
+)
+def test_an_unobstructed_command_passes_bit_for_bit(exp1: Scenario, vx, vy, w, theta, far, bearing):
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    body = Body(far * math.cos(bearing), far * math.sin(bearing))
+    for bodies in ([], [body]):
+        out = shield.solve((0.0, 0.0, theta), (vx, vy, w), bodies)
+        assert out.status is FilterStatus.PASS and not out.modified
+        assert (out.command.vx, out.command.vy, out.command.w) == (vx, vy, w)
+
+
+def test_a_command_away_from_a_near_body_passes_unchanged(shield: SafetyFilter):
+    out = shield.solve((0.0, 0.0, 0.0), (-0.3, 0.05, 0.1), [Body(0.7, 0.0)])
+    assert out.status is FilterStatus.PASS and out.command == (-0.3, 0.05, 0.1)
+    assert out.considered == 1 and out.min_clearance == pytest.approx(0.1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    cmd=st.tuples(*(st.floats(-3.0, 3.0),) * 3),
+    theta=st.floats(-math.pi, math.pi),
+    bodies=st.lists(
+        st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.booleans()), max_size=6
+    ),
+)
+def test_input_bounds_are_never_exceeded(exp1: Scenario, cmd, theta, bodies):
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    out = shield.solve((0.0, 0.0, theta), cmd, [Body(x, y, is_human=h) for x, y, h in bodies])
+    assert shield.kin.within_bounds(*out.command, tol=0.0)
+
+
+def test_saturation_only_and_disabled_filter(exp1: Scenario):
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    out = shield.solve((0.0, 0.0, 0.0), (1.0, -1.0, 0.1))
+    assert out.status is FilterStatus.SATURATED and out.command == (0.35, -0.35, 0.1)
+    off = SafetyFilter(exp1.defaults, dataclasses.replace(exp1.safety, enabled=False), DT)
+    out = off.solve((0.0, 0.0, 0.0), (0.3, 0.0, 0.0), [Body(0.3, 0.0)])
+    assert out.status is FilterStatus.PASS and out.command == (0.3, 0.0, 0.0)
+
+
+def test_assumed_speeds_and_typed_errors(exp1: Scenario, shield: SafetyFilter):
+    assert shield.closing_speed(Body(0, 0)) == exp1.safety.other_speed
+    assert shield.closing_speed(Body(0, 0, is_human=True)) == exp1.safety.human_speed
+    assert shield.closing_speed(Body(0, 0, max_speed=0.1, is_human=True)) == 0.1
+    with pytest.raises(StateError):
+        shield.solve((0.0, float("nan"), 0.0), (0.0, 0.0, 0.0))
+    with pytest.raises(StateError):
+        shield.solve((0.0, 0.0, 0.0), (0.0, float("inf"), 0.0))
+    with pytest.raises(StateError):
+        shield.solve((0.0, 0.0, 0.0), (0.1, 0.0, 0.0), [Body(float("nan"), 0.0)])
+    with pytest.raises(SettingsError):
+        SafetyFilter(exp1.defaults, dataclasses.replace(exp1.safety, alpha=8.0), DT)
+
+
+# -- exact against reference solvers --------------------------------------------------------
+
+
+def _rows(shield: SafetyFilter, theta: float, bodies: list[Body]) -> np.ndarray:
+    return shield.barrier_rows((0.0, 0.0, theta), bodies)
+
+
+def test_filtered_commands_are_the_exact_closest_safe_commands(shield: SafetyFilter):
+    """Against OSQP at 1e-10 with polishing on the same QP."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(300):
+        theta = rng.uniform(-math.pi, math.pi)
+        bodies = [
+            Body(*(rng.uniform(0.62, 0.8) * np.array([math.cos(a), math.sin(a)])))
+            for a in rng.uniform(-math.pi, math.pi, rng.integers(1, 4))
+        ]
+        cmd = rng.uniform(-0.35, 0.35, 3)
+        out = shield.solve((0.0, 0.0, theta), cmd, bodies)
+        if out.status is not FilterStatus.FILTERED:
+            continue
+        rows = _rows(shield, theta, bodies)
+        a = sp.csc_matrix(np.vstack((rows[:, :2], np.eye(2))))
+        lo = np.concatenate((rows[:, 2], [-0.35, -0.35]))
+        hi = np.concatenate((np.full(len(rows), np.inf), [0.35, 0.35]))
+        ref = osqp.OSQP()
+        ref.setup(
+            sp.eye(2, format="csc"),
+            -cmd[:2],
+            a,
+            lo,
+            hi,
+            verbose=False,
+            eps_abs=1e-10,
+            eps_rel=1e-10,
+            polishing=True,
+            max_iter=100000,
+        )
+        sol = ref.solve(raise_error=False).x
+        assert np.allclose((out.command.vx, out.command.vy), sol, atol=1e-6)
+        assert np.all(rows[:, :2] @ (out.command.vx, out.command.vy) >= rows[:, 2] - 1e-12)
+        assert out.command.w == cmd[2]
+        checked += 1
+    assert checked > 50
+
+
+def test_braking_minimises_the_violation_and_never_moves_toward_a_threat(shield: SafetyFilter):
+    """Against scipy's LP for ``min s`` over the braking problem's constraints."""
+    rng = np.random.default_rng(12)
+    checked = 0
+    for _ in range(300):
+        theta = rng.uniform(-math.pi, math.pi)
+        bodies = [
+            Body(
+                *(rng.uniform(0.3, 0.8) * np.array([math.cos(a), math.sin(a)])),
+                is_human=bool(rng.random() < 0.5),
+            )
+            for a in rng.uniform(-math.pi, math.pi, rng.integers(1, 6))
+        ]
+        out = shield.solve((0.0, 0.0, theta), rng.uniform(-0.35, 0.35, 3), bodies)
+        if out.status is not FilterStatus.BRAKE:
+            continue
+        rows = _rows(shield, theta, bodies)
+        a, b = rows[:, :2], rows[:, 2]
+        v = np.array((out.command.vx, out.command.vy))
+        threat = b > 0
+        assert np.all(a[threat] @ v >= -1e-12)  # never toward a threatened body
+        assert np.all(a[~threat] @ v >= b[~threat] - 1e-12)  # other barriers kept
+        assert out.command.w == 0.0
+        # LP over (vx, vy, s): min s, s >= b_j - a_j v (threats), hard rows, box
+        a_ub = np.vstack(
+            (
+                np.column_stack((-a[threat], -np.ones(threat.sum()))),
+                np.column_stack((-a, np.zeros(len(a)))),
+            )
+        )
+        b_ub = np.concatenate((-b[threat], -np.minimum(b, 0.0)))
+        lp = linprog(
+            [0, 0, 1],
+            A_ub=a_ub,
+            b_ub=b_ub,
+            bounds=[(-0.35, 0.35), (-0.35, 0.35), (0, None)],
+            method="highs",
+        )
+        assert lp.status == 0
+        assert out.slack == pytest.approx(lp.fun, abs=1e-9)
+        checked += 1
+    assert checked > 50
+
+
+# -- closed loop ------------------------------------------------------------------------------
+
+
+def _at(me: tuple[float, float, float], other: tuple[float, ...], speed: float, w: float):
+    """Body twist driving ``me`` straight at ``other`` at ``speed`` [m/s] (world) while
+    turning at ``w``."""
+    dx, dy = other[0] - me[0], other[1] - me[1]
+    d = math.hypot(dx, dy)
+    vx, vy = world_to_body(me[2], speed * dx / d, speed * dy / d)
+    return (vx, vy, w)
+
+
+@pytest.mark.parametrize(
+    "heading,speed,w",
+    [
+        (0.0, 0.35, 0.0),  # full axis speed
+        (-math.pi / 4, 0.35 * math.sqrt(2.0), 0.0),  # full diagonal speed, 0.495 m/s
+        (0.3, 0.35, 0.35),  # turning at full rate while driving at the other
+    ],
+)
+def test_two_robots_driven_head_on_at_full_speed_keep_the_safe_distance(
+    exp1: Scenario, hold, heading, speed, w
+):
+    safe = exp1.defaults.safe_distance
+    fa = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    fb = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    a = (-1.5, 0.02, heading)
+    b = (1.5, -0.02, heading + math.pi)
+    dmin, acted = math.inf, 0
+    for _ in range(100):
+        ra = fa.solve(a, fa.kin.saturate(*_at(a, b, speed, w)), [Body(b[0], b[1])])
+        rb = fb.solve(b, fb.kin.saturate(*_at(b, a, speed, w)), [Body(a[0], a[1])])
+        acted += ra.modified
+        pa, pb = hold(a, ra.command, DT), hold(b, rb.command, DT)
+        dmin = min(dmin, float(np.min(np.hypot(*(pa[:, :2] - pb[:, :2]).T))))
+        a, b = tuple(pa[-1]), tuple(pb[-1])
+    assert acted > 0
+    assert dmin >= safe
+    assert dmin < safe + 0.25  # they did come close: the test exercised the filter
+
+
+def test_without_the_filter_head_on_robots_collide(exp1: Scenario, hold):
+    a, b = (-1.5, 0.02, 0.0), (1.5, -0.02, math.pi)
+    dmin = math.inf
+    for _ in range(100):
+        pa, pb = hold(a, (0.35, 0.0, 0.0), DT), hold(b, (0.35, 0.0, 0.0), DT)
+        dmin = min(dmin, float(np.min(np.hypot(*(pa[:, :2] - pb[:, :2]).T))))
+        a, b = tuple(pa[-1]), tuple(pb[-1])
+    assert dmin < 2 * exp1.defaults.radius
+
+
+def _crossing(shield: SafetyFilter | None, hold, ahead: float) -> float:
+    """The robot drives +y at 0.35 m/s from (0, -1.5); a person walks +x along y = 0 at
+    1.0 m/s and reaches the crossing ``ahead`` seconds before the robot would. Returns the
+    least centre distance over every 0.01 s substep."""
+    state = (0.0, -1.5, math.pi / 2)
+    t_cross = 1.5 / 0.35 - ahead
+    dmin = math.inf
+    for tick in range(100):
+        t0 = DT * tick
+        person = (1.0 * (t0 - t_cross), 0.0)
+        cmd = BodyTwist(0.35, 0.0, 0.0)
+        if shield is not None:
+            cmd = shield.solve(state, cmd, [Body(*person, radius=0.25, is_human=True)]).command
+        path = hold(state, cmd, DT)
+        for i, p in enumerate(path):
+            px = 1.0 * (t0 + 0.01 * (i + 1) - t_cross)
+            dmin = min(dmin, math.hypot(p[0] - px, p[1]))
+        state = tuple(path[-1])
+    return dmin
+
+
+@pytest.mark.parametrize("ahead", [0.5, 0.8, 1.0, 1.5])
+def test_a_person_crossing_at_1_m_s_is_yielded_to(exp1: Scenario, hold, ahead):
+    safe = exp1.defaults.safe_distance
+    assert _crossing(None, hold, ahead) < 0.25 + exp1.defaults.radius  # would collide
+    assert _crossing(SafetyFilter(exp1.defaults, exp1.safety, DT), hold, ahead) >= safe
+
+
+@pytest.mark.parametrize("request_", [(0.35, 0.0, 0.0), (0.0, 0.0, 0.0), (0.2, 0.3, 0.35)])
+def test_a_faster_person_walking_at_the_robot_is_never_approached(exp1: Scenario, hold, request_):
+    """1.2 m/s straight at the robot: it cannot always be escaped, but from the moment the
+    person is within the sensing radius the robot never moves toward them."""
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    state = (0.0, 0.0, 0.4)
+    person = np.array((2.5, 0.3))
+    speed = 1.2
+    braked = 0
+    for _ in range(40):
+        to_robot = np.array(state[:2]) - person
+        d = float(np.linalg.norm(to_robot))
+        if d < 1e-6:
+            break
+        out = shield.solve(state, request_, [Body(*person, radius=0.25, is_human=True)])
+        path = hold(state, out.command, DT)
+        if d <= exp1.defaults.sensing_radius:
+            n = to_robot / d
+            moved = path[:, :2] - np.array(state[:2])
+            assert np.all(moved @ n >= -1e-12), out
+            braked += out.status is FilterStatus.BRAKE
+        state = tuple(path[-1])
+        person = person + speed * DT * to_robot / d
+    assert braked > 0
+
+
+def test_the_barrier_holds_between_ticks_against_a_random_adversary(exp1: Scenario, hold):
+    """An unfiltered body changing direction every 0.01 s at up to the assumed speed
+    (other_speed) never gets within the safe distance of the filtered robot."""
+    rng = np.random.default_rng(7)
+    safe = exp1.defaults.safe_distance
+    c = exp1.safety.other_speed
+    for _ in range(20):
+        shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+        state = (0.0, 0.0, rng.uniform(-math.pi, math.pi))
+        a = rng.uniform(-math.pi, math.pi)
+        other = rng.uniform(0.62, 0.8) * np.array((math.cos(a), math.sin(a)))
+        for _ in range(50):
+            out = shield.solve(state, rng.uniform(-0.35, 0.35, 3), [Body(*other)])
+            path = hold(state, out.command, DT)
+            for p in path:
+                toward = np.array(p[:2]) - other
+                toward /= np.linalg.norm(toward)
+                jitter = rng.normal(0.0, 0.5, 2)
+                v = toward + jitter
+                other = other + 0.01 * c * v / np.linalg.norm(v)
+                assert math.hypot(p[0] - other[0], p[1] - other[1]) >= safe
+            state = tuple(path[-1])
