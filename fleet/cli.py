@@ -59,6 +59,7 @@ COMMANDS: tuple[Command, ...] = (
         "stream Qualisys rigid bodies onto the bus",
     ),
     Command("hebi-bridge", "hebi_bridge.node", "drive a HEBI Rosie base from cmd_vel"),
+    Command("estop", "fleet.estop_command", "engage or release the fleet's software e-stop"),
 )
 
 

@@ -23,7 +23,7 @@ from protocol.bus import (
     subscribe,
     watch_liveliness,
 )
-from protocol.messages import EStop, Pose, Twist, encode
+from protocol.messages import EStop, Event, Pose, Twist, encode
 from tests.harness import ProcessGroup, free_port, ltl_fleet_command, wait_until
 
 pytestmark = pytest.mark.process
@@ -69,11 +69,14 @@ def test_router_carries_messages_between_two_clients(router: str) -> None:
         pub = declare_publisher(a, keys.cmd_vel(NS, "rosie0"))
         # Discovery takes a moment: publish until the first sample arrives (bounded).
         assert wait_until(lambda: (publish(pub, _twist("rosie0")), got.items)[1], 10.0)
-        for seq in range(1, 6):
-            publish(pub, _twist("rosie0", seq))
-        assert wait_until(lambda: got.items[-1][1].seq == 5, 5.0)
         assert all(k == "fleet/robot/rosie0/cmd_vel" for k in got.key_list())
-        assert [m.seq for _, m in got.items][-5:] == [1, 2, 3, 4, 5]  # in order, none lost
+        # Events are reliable and blocking: none lost, in order (cmd_vel may drop by design).
+        events = declare_publisher(a, keys.event(NS, "rosie0"))
+        for seq in range(1, 51):
+            publish(events, Event(t=float(seq), source="rosie0", kind="info", data={"seq": seq}))
+        assert wait_until(lambda: got.items[-1][1].t == 50.0, 5.0)
+        seqs = [m.data["seq"] for k, m in got.items if k.endswith("/event")]
+        assert seqs == list(range(1, 51))
         # A malformed payload is rejected and counted, never delivered or raised.
         a.put(keys.cmd_vel(NS, "rosie0"), b"\xc1garbage")
         assert wait_until(lambda: got.rejected, 5.0)
