@@ -38,21 +38,15 @@ COMMANDS: tuple[Command, ...] = (
         "plan",
         "fleet.plan_command",
         "plan every robot's task offline and print the plans",
-        "issue 3",
     ),
     Command(
-        "run",
-        "fleet.launcher",
-        "run a scenario: router, simulator, recorder, one agent per robot",
-        "issue 5",
+        "run", "fleet.launcher", "run a scenario: router, simulator, recorder, one agent per robot"
     ),
-    Command("agent", "agents.node", "run one robot's agent (planner + MPC) on the bus", "issue 5"),
+    Command("agent", "agents.node", "run one robot's agent (planner + MPC) on the bus"),
     Command("sim", "sim.node", "run the simulator: kinematics, humans, mocap poses, clock"),
     Command("record", "fleet.recorder", "record every message of a namespace into an MCAP file"),
-    Command("report", "fleet.report", "figures and metrics from a recorded run", "issue 6"),
-    Command(
-        "joystick", "hil.node", "drive a robot with a gamepad, the keyboard or a script", "issue 7"
-    ),
+    Command("report", "fleet.report", "figures and metrics from a recorded run"),
+    Command("joystick", "hil.node", "drive a robot with a gamepad, the keyboard or a script"),
     Command(
         "mocap-qualisys",
         "mocap_bridge.node",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -18,11 +19,18 @@ from pathlib import Path
 
 from protocol.errors import FleetError
 
-__all__ = ["Child", "ChildError", "ChildProcesses", "ltl_fleet_argv"]
+__all__ = ["Child", "ChildError", "ChildProcesses", "free_port", "ltl_fleet_argv"]
 
 
 class ChildError(FleetError, RuntimeError):
     """A child process failed to start or died; the message names it and its log."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def ltl_fleet_argv() -> list[str]:

@@ -412,9 +412,19 @@ _REQUIRED = {
 }
 
 
+_PLAIN = (float, int, str, bool, type(None), bytes)
+
+
 def _to_wire(value: Any) -> Any:
-    if isinstance(value, tuple):
+    """Plain msgpack values: tuples become lists, numpy scalars Python numbers."""
+    if type(value) in _PLAIN:
+        return value
+    if isinstance(value, (tuple, list)):
         return [_to_wire(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _to_wire(v) for k, v in value.items()}
+    if hasattr(value, "item") and callable(value.item):  # numpy scalar
+        return value.item()
     return value
 
 

@@ -1,0 +1,282 @@
+"""One robot's control tick, pure: ``AgentCore.step(observation) -> TickOutput``.
+
+The tick of ARCHITECTURE.md, "The agent's control tick":
+
+    own pose -> region -> tracked Büchi states (the executive's belief)
+    -> executive: the current step of the prefix-suffix plan; re-plan from the current
+       belief when the observed run leaves the plan
+    -> navigation MPC for ``goto_<region>`` (start+goal box, terminal set, input bounds)
+    -> safety filter against every body within the sensing radius   ->  command
+
+No Zenoh, no clock: the observation carries the time; the node (`agents.node`) and the
+lockstep runner (`fleet.lockstep`) build observations and publish the outputs. A stale or
+untracked own pose, a pose outside the workspace, an e-stop or a violated task all give a
+controlled stop (zero command, source ``stop``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from agents.control import Body, BodyTwist, NavigationMpc, SafetyFilter
+from agents.executive import Executive
+from agents.planning.errors import UnsatisfiableError
+from agents.planning.planner import RobotPlanner
+from protocol.messages import RobotState
+from protocol.scenario import Scenario
+
+__all__ = ["ACTION_DWELL", "AgentCore", "CoreEvent", "Observation", "Other", "TickOutput"]
+
+ACTION_DWELL = 1.0
+"""[s] an action step (``pick``, ``drop``) holds the robot at its region's centre this long."""
+
+_ZERO = BodyTwist(0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Other:
+    """Another body as the agent perceives it (world frame): position [m], estimated
+    velocity [m/s], disc radius [m]; ``tracked`` false means its last known position."""
+
+    id: str
+    x: float
+    y: float
+    vx: float = 0.0
+    vy: float = 0.0
+    radius: float = 0.275
+    is_human: bool = False
+    tracked: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """Everything the agent knows at time ``t`` [s]. ``pose`` is its own (x [m], y [m],
+    theta [rad]) in the world frame, None when stale or untracked; ``others`` are the other
+    bodies; ``neighbours`` the fresh broadcasts of other robots (priority mode);
+    ``teleop`` a fresh human input (vx, vy, w) in the body frame with the deadman held."""
+
+    t: float
+    pose: tuple[float, float, float] | None
+    others: tuple[Other, ...] = ()
+    neighbours: Mapping[str, RobotState] = field(default_factory=lambda: MappingProxyType({}))
+    teleop: tuple[float, float, float] | None = None
+    estop: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class CoreEvent:
+    """Something to publish on the robot's event key: an `protocol.messages.EVENT_KINDS`
+    kind and flat data."""
+
+    kind: str
+    data: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class TickOutput:
+    """The tick's results: the body-frame command [m/s, rad/s] and who produced it, the
+    mode and region to broadcast, the committed trajectory ``((t, x, y), ...)``, whether the
+    plan changed (publish it), and events."""
+
+    vx: float
+    vy: float
+    w: float
+    source: str
+    mode: str
+    region: str
+    trajectory: tuple[tuple[float, float, float], ...]
+    plan_changed: bool
+    events: tuple[CoreEvent, ...]
+
+
+class AgentCore:
+    """The pure control loop of one robot (see the module docstring)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        robot_id: str,
+        *,
+        planner: RobotPlanner | None = None,
+        timer: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.scenario = scenario
+        self.spec = scenario.robot(robot_id)
+        self.id = robot_id
+        self.ws = scenario.workspace
+        self.params = self.spec.params
+        self.dt = 1.0 / scenario.control.rate
+        self.planner = planner or RobotPlanner.from_scenario(scenario, robot_id)
+        self.executive = Executive(self.planner, timer=timer)
+        self.nav = NavigationMpc(self.params, scenario.control)
+        self.shield = SafetyFilter(self.params, scenario.safety, self.dt)
+        self.mode = "idle"
+        self.region = self.spec.start
+        self._nav_key: tuple[str, str] | None = None
+        self._step_start = self.spec.start
+        self._step_revision = -1
+        self._action_since: float | None = None
+        self._plan_revision = -1
+        self._events: list[CoreEvent] = []
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _emit(self, kind: str, **data: Any) -> None:
+        self._events.append(CoreEvent(kind, data))
+
+    def _set_mode(self, mode: str, **why: Any) -> None:
+        if mode != self.mode:
+            self._emit("mode", **{"from": self.mode, "to": mode, **why})
+            self.mode = mode
+
+    def _stop(self, mode: str, region: str, **why: Any) -> TickOutput:
+        self._set_mode(mode, **why)
+        return self._output(_ZERO, "stop", region, ())
+
+    def _output(self, cmd: BodyTwist, source: str, region: str, trajectory: tuple) -> TickOutput:
+        plan_changed = self.executive.revision != self._plan_revision
+        self._plan_revision = self.executive.revision
+        events, self._events = tuple(self._events), []
+        return TickOutput(
+            cmd.vx, cmd.vy, cmd.w, source, self.mode, region, trajectory, plan_changed, events
+        )
+
+    def bodies_in_range(
+        self, pose: tuple[float, float, float], others: tuple[Other, ...]
+    ) -> list[Body]:
+        """Other bodies within the sensing radius, as the safety filter takes them."""
+        x, y, _ = pose
+        reach = self.params.sensing_radius
+        out = []
+        for o in others:
+            if math.hypot(o.x - x, o.y - y) - o.radius <= reach:
+                velocity = (o.vx, o.vy) if o.tracked else None
+                out.append(
+                    Body(
+                        x=o.x,
+                        y=o.y,
+                        radius=o.radius,
+                        velocity=velocity,
+                        is_human=o.is_human,
+                        id=o.id,
+                    )
+                )
+        return out
+
+    # -- the tick ----------------------------------------------------------------------------
+
+    def step(self, obs: Observation) -> TickOutput:
+        """One control tick at time ``obs.t`` [s]."""
+        if obs.pose is None:
+            return self._stop("stop", self.region, reason="no fresh pose")
+        if obs.estop:
+            return self._stop("stop", self.region, reason="e-stop")
+        x, y, _ = obs.pose
+        region = self.ws.region_at(x, y)
+        if region is None:
+            return self._stop("fault", self.region, reason="outside the workspace")
+        if region != self.region:
+            self._on_region(region)
+        if self.executive.belief.violated:
+            return self._stop("fault", region, reason="task violated")
+        self._advance_steps(obs.t, x, y)
+        cmd, source, trajectory = self._navigate(obs.t, obs.pose)
+        bodies = self.bodies_in_range(obs.pose, obs.others)
+        if bodies:
+            cmd = self.shield.solve(obs.pose, cmd, bodies).command
+        if self.mode in ("idle", "stop", "fault"):
+            self._set_mode("navigate")
+        return self._output(cmd, source, region, trajectory)
+
+    def _on_region(self, region: str) -> None:
+        seen = self.executive.observe(region)
+        self.region = region
+        if seen.untrackable:
+            self._emit("fault", what="untrackable move", region=region)
+        elif seen.violated:
+            self._emit("fault", what="task violated", region=region)
+        else:
+            self._emit(
+                "task",
+                entered=region,
+                on_plan=seen.on_plan,
+                suffix_cycles=self.executive.suffix_cycles,
+            )
+            if not seen.on_plan:
+                self._emit(
+                    "replan",
+                    reason="left the plan",
+                    latency_ms=round(self.executive.last_replan_ms, 3),
+                )
+
+    def _advance_steps(self, t: float, x: float, y: float) -> None:
+        ex = self.executive
+        for _ in range(len(ex.plan.prefix) + len(ex.plan.suffix) + 1):
+            if ex.holding:
+                return
+            step = ex.step
+            if self.region != step.region:
+                return
+            cx, cy = self.ws.center(step.region)
+            near = math.hypot(x - cx, y - cy) <= self.scenario.control.goal_tolerance
+            if step.action.startswith("goto_") or step.action == "stay":
+                if not near:
+                    return
+            else:  # an action of the action dimension, performed at the region's centre
+                if not near:
+                    return
+                if self._action_since is None:
+                    self._action_since = t
+                if t - self._action_since < ACTION_DWELL:
+                    return
+                self._action_since = None
+                ex.observe(step.region, step.load)
+            ex.complete_step()
+            self._emit(
+                "task", reached=step.region, action=step.action, suffix_cycles=ex.suffix_cycles
+            )
+
+    def _navigate(
+        self, t: float, pose: tuple[float, float, float]
+    ) -> tuple[BodyTwist, str, tuple[tuple[float, float, float], ...]]:
+        ex = self.executive
+        if ex.revision != self._step_revision:
+            self._step_revision = ex.revision
+            self._step_start = self.region
+        goal = ex.goal
+        start = self._step_start if self.ws.adjacent(self._step_start, goal) else self.region
+        key = (start, goal)
+        if key != self._nav_key:
+            self.nav.set_task(self.ws, start, goal)
+            self._nav_key = key
+        res = self.nav.solve(pose, t)
+        return res.command, "auto", res.trajectory()
+
+    # -- introspection (plan message, state persistence) -------------------------------------
+
+    def plan_summary(self) -> dict[str, Any]:
+        """The current plan for `protocol.messages.Plan`."""
+        ex = self.executive
+        return {
+            "prefix": ex.plan.prefix_regions,
+            "suffix": ex.plan.suffix_regions,
+            "action": ex.action,
+            "buchi": tuple(sorted(ex.belief.states)),
+            "replans": ex.replans,
+            "cost": ex.plan.cost.total,
+        }
+
+    def replan_now(self) -> bool:
+        """Re-plan from the current belief; False (and a fault event) when none exists."""
+        try:
+            self.executive.replan()
+        except UnsatisfiableError as exc:
+            self._emit("replan_failed", reason=str(exc)[:200])
+            return False
+        self._emit("replan", reason="requested", latency_ms=round(self.executive.last_replan_ms, 3))
+        return True

@@ -1,0 +1,141 @@
+"""The plan executive (thesis 4.1.1: "the planner node monitors the execution of the plan and
+provides the next action"): which step of the prefix-suffix plan is next, when it is done,
+and re-planning from the *current* tracked belief when the observed run leaves the plan.
+
+Pure: it is told which region the robot is observed in and when a step is reached; it owns
+the `RobotPlanner`'s belief. Region entries are tracked whatever drove the robot (the plan, a
+local trajectory, a human), so the task's progress is never lost. Re-planning latency is
+measured with an injected ``timer`` (a measurement only, never an input to a decision).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from agents.planning.errors import TrackingError, UnsatisfiableError
+from agents.planning.plan import Plan, PlanStep
+from agents.planning.planner import RobotPlanner
+from agents.planning.tracking import Belief
+
+__all__ = ["Executive", "Observed"]
+
+
+@dataclass(frozen=True, slots=True)
+class Observed:
+    """What entering a region meant for the task."""
+
+    entered: bool
+    """the region changed"""
+    on_plan: bool
+    """the region entered is the current step's"""
+    violated: bool
+    """no accepting run remains possible (the belief is empty)"""
+    untrackable: bool = False
+    """the move was not a transition of the workspace (a jump the tracker cannot read)"""
+
+
+class Executive:
+    """Executes a `RobotPlanner`'s plans for one robot."""
+
+    def __init__(
+        self,
+        planner: RobotPlanner,
+        belief: Belief | None = None,
+        timer: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.planner = planner
+        self._timer = timer
+        self.belief = belief if belief is not None else planner.initial_belief()
+        self.plan: Plan = planner.plan(self.belief)
+        self._index = 0
+        self._in_suffix = not self.plan.prefix
+        self.suffix_cycles = 0
+        self.replans = 0
+        self.revision = 0
+        """incremented whenever the plan or the current step changes"""
+        self.last_replan_ms = 0.0
+
+    # -- queries -----------------------------------------------------------------------------
+
+    @property
+    def steps(self) -> tuple[PlanStep, ...]:
+        """The steps currently being walked (the prefix, then the suffix forever)."""
+        return self.plan.suffix if self._in_suffix else self.plan.prefix
+
+    @property
+    def step(self) -> PlanStep:
+        """The current step."""
+        return self.steps[self._index]
+
+    @property
+    def action(self) -> str:
+        """The current command: ``goto_<region>``, ``stay`` or an action name."""
+        return self.step.action
+
+    @property
+    def goal(self) -> str:
+        """The region of the current step (where the robot must be to complete it)."""
+        return self.step.region
+
+    @property
+    def holding(self) -> bool:
+        """The plan's suffix is a single stay: the task is to remain in this region."""
+        return (
+            self._in_suffix and len(self.plan.suffix) == 1 and self.plan.suffix[0].action == "stay"
+        )
+
+    # -- events ------------------------------------------------------------------------------
+
+    def observe(self, region: str, load: str | None = None) -> Observed:
+        """The robot is observed in ``region`` (and ``load``). Tracks the belief; a region
+        that is not the current step's is a deviation, after which the plan is re-made from
+        the new belief."""
+        if region == self.belief.region and (load is None or load == self.belief.load):
+            return Observed(entered=False, on_plan=True, violated=self.belief.violated)
+        try:
+            self.belief = self.planner.advance(self.belief, region, load)
+        except TrackingError:
+            return Observed(entered=True, on_plan=False, violated=False, untrackable=True)
+        if self.belief.violated:
+            return Observed(entered=True, on_plan=False, violated=True)
+        on_plan = region == self.goal
+        if not on_plan:
+            self.replan()
+        return Observed(entered=True, on_plan=on_plan, violated=False)
+
+    def complete_step(self) -> None:
+        """The current step is done (the robot reached its region's centre, or performed its
+        action): move to the next one; finishing the suffix counts one cycle."""
+        if self.holding:
+            return
+        self._index += 1
+        if self._index >= len(self.steps):
+            if self._in_suffix:
+                self.suffix_cycles += 1
+            self._in_suffix = True
+            self._index = 0
+        self.revision += 1
+
+    def replan(self) -> Plan:
+        """A new optimal plan from the current belief (never from the automaton's initial
+        state). Raises `UnsatisfiableError` when no plan exists from here."""
+        t0 = self._timer()
+        try:
+            self.plan = self.planner.plan(self.belief)
+        finally:
+            self.last_replan_ms = (self._timer() - t0) * 1e3
+        self._index = 0
+        self._in_suffix = not self.plan.prefix
+        self.replans += 1
+        self.revision += 1
+        return self.plan
+
+    def can_plan(self) -> bool:
+        """Whether a plan exists from the current belief."""
+        try:
+            self.planner.plan(self.belief)
+        except UnsatisfiableError:
+            return False
+        return True

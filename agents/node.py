@@ -1,0 +1,284 @@
+"""``ltl-fleet agent --scenario S --robot ID``: one robot's agent process on the bus.
+
+Subscribes the mocap poses of every body (latest only), its own teleop, the e-stop, the
+clock (simulation), and in priority mode the other robots' states; runs `AgentCore.step` at
+``control.rate`` (10 Hz) of the clock; publishes ``cmd_vel`` every tick, its state every tick,
+its plan when it changes and events. It holds the liveliness token
+``<ns>/alive/agent/<id>`` once its planner is built (the simulator waits for it).
+
+Safety in the shell: the robot is commanded to stop (zero, source ``stop``) when its own pose
+is older than `agents.observer.STALE_POSE` (0.3 s) or untracked, on e-stop, and on exit (SIGTERM/SIGINT), after
+which it undeclares everything and closes the session. Malformed or foreign messages are
+rejected and counted per key, reported as ``reject`` events once a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+import time
+from collections import deque
+
+import numpy as np
+
+from agents.core import AgentCore, Observation, TickOutput
+from agents.observer import ObservationBuilder, tick_messages
+from protocol import keys
+from protocol.bus import (
+    add_bus_arguments,
+    declare_publisher,
+    declare_token,
+    publish,
+    session_from_args,
+    subscribe,
+    watch_liveliness,
+)
+from protocol.clock import SimClock, WallClock
+from protocol.messages import (
+    Clock,
+    DecodeError,
+    EStop,
+    Event,
+    Pose,
+    RobotState,
+    Teleop,
+    Twist,
+)
+from protocol.process import stop_on_signals
+from protocol.scenario import Scenario, load_scenario
+
+log = logging.getLogger("ltl-fleet.agent")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", required=True, help="scenario file or shipped name")
+    parser.add_argument("--robot", required=True, help="the robot id this agent drives")
+    parser.add_argument(
+        "--clock",
+        choices=("sim", "wall"),
+        default="sim",
+        help="time base: the simulator's <ns>/clock (default) or the wall clock (lab)",
+    )
+    parser.add_argument(
+        "--start-timeout",
+        type=float,
+        default=60.0,
+        help="wall seconds to wait for the first clock message in sim mode (default 60)",
+    )
+    add_bus_arguments(parser)
+
+
+class AgentNode:
+    """The agent's shell around one `AgentCore`: Zenoh inputs feed an
+    `ObservationBuilder` (under a lock), the loop ticks the core and publishes."""
+
+    def __init__(self, scenario: Scenario, core: AgentCore, session, clock) -> None:
+        self.scenario = scenario
+        self.core = core
+        self.id = core.id
+        self.ns = scenario.namespace
+        self.session = session
+        self.clock = clock
+        self._lock = threading.Lock()
+        self.inputs = ObservationBuilder(scenario, core.id)
+        self._arrival: float | None = None
+        self.rejected: dict[str, list] = {}
+        self.tick_ms: deque[float] = deque(maxlen=10_000)
+        self.latency_ms: deque[float] = deque(maxlen=10_000)
+        self.seq = 0
+        self._pubs: dict[str, object] = {}
+        self._subs = [
+            subscribe(session, keys.mocap_all(self.ns), self._on_pose, Pose, self._reject),
+            subscribe(
+                session, keys.teleop(self.ns, self.id), self._on_teleop, Teleop, self._reject
+            ),
+            subscribe(session, keys.estop(self.ns), self._on_estop, EStop, self._reject),
+            watch_liveliness(session, self.ns, self._on_alive, role="agent"),
+        ]
+        if isinstance(clock, SimClock):
+            self._subs.append(
+                subscribe(session, keys.clock(self.ns), self._on_clock, Clock, self._reject)
+            )
+        if self.inputs.priority_mode:
+            self._subs.append(
+                subscribe(
+                    session, keys.state_all(self.ns), self._on_state, RobotState, self._reject
+                )
+            )
+        for key in (
+            keys.cmd_vel(self.ns, self.id),
+            keys.state(self.ns, self.id),
+            keys.plan(self.ns, self.id),
+            keys.event(self.ns, self.id),
+        ):
+            self._pubs[key] = declare_publisher(session, key)
+        self._token = declare_token(session, self.ns, "agent", self.id)
+
+    # -- inputs (Zenoh threads) --------------------------------------------------------------
+
+    def _reject(self, key: str, err: DecodeError | str) -> None:
+        with self._lock:
+            entry = self.rejected.setdefault(key, [0, ""])
+            entry[0] += 1
+            entry[1] = str(err)
+
+    def _ident(self, key: str) -> str:
+        return keys.parse(key).ident
+
+    def _on_pose(self, key: str, msg: Pose) -> None:
+        body = self._ident(key)
+        if msg.body != body:
+            self._reject(key, f"pose of {msg.body!r} on {body!r}'s key")
+            return
+        now = self.clock.now()
+        if msg.t > now + 1.0:
+            self._reject(key, f"pose stamped {msg.t:.3f} in the future of {now:.3f}")
+            return
+        with self._lock:
+            self.inputs.on_pose(msg)
+            if body == self.id and msg.tracked:
+                self._arrival = time.perf_counter()
+
+    def _on_state(self, key: str, msg: RobotState) -> None:
+        ident = self._ident(key)
+        if msg.robot != ident:
+            self._reject(key, f"state of {msg.robot!r} on {ident!r}'s key")
+        elif ident != self.id:
+            with self._lock:
+                self.inputs.on_state(msg)
+
+    def _on_teleop(self, key: str, msg: Teleop) -> None:
+        if msg.robot != self.id:
+            self._reject(key, f"teleop for {msg.robot!r} on {self.id!r}'s key")
+            return
+        with self._lock:
+            self.inputs.on_teleop(msg)
+
+    def _on_estop(self, key: str, msg: EStop) -> None:
+        with self._lock:
+            if msg.engaged != self.inputs.estop:
+                log.warning("e-stop %s by %s", "ENGAGED" if msg.engaged else "released", msg.source)
+            self.inputs.estop = msg.engaged
+
+    def _on_clock(self, key: str, msg: Clock) -> None:
+        self.clock.feed(msg.t, msg.speed)
+
+    def _on_alive(self, role: str, ident: str, alive: bool) -> None:
+        with self._lock:
+            self.inputs.on_alive(ident, alive)
+
+    # -- the tick ----------------------------------------------------------------------------
+
+    def observe(self, now: float) -> tuple[Observation, float | None]:
+        """The core's observation at clock time ``now`` [s] and when the own pose arrived."""
+        with self._lock:
+            return self.inputs.build(now), self._arrival
+
+    def publish(self, now: float, out: TickOutput, pose) -> None:
+        self.seq += 1
+        plan = self.core.plan_summary() if out.plan_changed else None
+        messages = tick_messages(
+            self.scenario, self.id, self.core.spec.priority, now, self.seq, out, pose, plan
+        )
+        for key, message in messages:
+            publish(self._pubs[key], message)
+
+    def _event(self, now: float, kind: str, data: dict) -> None:
+        publish(self._pubs[keys.event(self.ns, self.id)], Event(now, self.id, kind, data))
+
+    def report_rejections(self, now: float) -> None:
+        with self._lock:
+            rejected, self.rejected = self.rejected, {}
+        for key, (count, reason) in rejected.items():
+            log.warning("rejected %d message(s) on %s: %s", count, key, reason)
+            self._event(now, "reject", {"key": key, "count": count, "reason": reason[:200]})
+
+    def stop_robot(self) -> None:
+        """Send a zero command (exit, fault)."""
+        self.seq += 1
+        twist = Twist(self.clock.now(), self.seq, self.id, 0.0, 0.0, 0.0, "stop")
+        publish(self._pubs[keys.cmd_vel(self.ns, self.id)], twist)
+
+    def run(self, stop: threading.Event) -> None:
+        period = 1.0 / self.scenario.control.rate
+        next_tick = self.clock.now()
+        next_report = next_tick + 1.0
+        while self.clock.sleep_until(next_tick, stop):
+            now = self.clock.now()
+            obs, arrival = self.observe(now)
+            t0 = time.perf_counter()
+            try:
+                out = self.core.step(obs)
+            except Exception:  # the core must never take the robot down uncontrolled
+                log.exception("control tick failed; stopping the robot")
+                self.stop_robot()
+                next_tick += period
+                continue
+            self.publish(now, out, obs.pose)
+            t1 = time.perf_counter()
+            self.tick_ms.append((t1 - t0) * 1e3)
+            if arrival is not None and obs.pose is not None:
+                self.latency_ms.append((t1 - arrival) * 1e3)
+            if now >= next_report:
+                next_report = now + 1.0
+                self.report_rejections(now)
+            next_tick += period
+            if next_tick < self.clock.now() - 5 * period:
+                next_tick = self.clock.now()  # fell far behind (suspended): resynchronise
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+        self._token.undeclare()
+
+    def timing(self) -> str:
+        if not self.tick_ms:
+            return "no ticks"
+        tick = np.percentile(np.array(self.tick_ms), [50, 99])
+        lat = (
+            np.percentile(np.array(self.latency_ms), [50, 99])
+            if self.latency_ms
+            else (np.nan, np.nan)
+        )
+        return (
+            f"{len(self.tick_ms)} ticks; step p50 {tick[0]:.2f} ms p99 {tick[1]:.2f} ms; "
+            f"pose->cmd_vel p50 {lat[0]:.2f} ms p99 {lat[1]:.2f} ms"
+        )
+
+
+def main(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    scenario.robot(args.robot)  # unknown id: one clear error before any work
+    stop = stop_on_signals()
+    core = AgentCore(scenario, args.robot)
+    clock = SimClock() if args.clock == "sim" else WallClock()
+    session = session_from_args(args, identity=args.robot)
+    node = None
+    try:
+        node = AgentNode(scenario, core, session, clock)
+        plan = core.executive.plan
+        log.info(
+            "%s: task %s; plan prefix %s suffix %s (cost %.1f)",
+            args.robot,
+            core.spec.task,
+            list(plan.prefix_regions),
+            list(plan.suffix_regions),
+            plan.cost.total,
+        )
+        waiting = isinstance(clock, SimClock)
+        if waiting and not clock.wait_started(args.start_timeout, stop) and not stop.is_set():
+            log.error(
+                "no clock on %s within %g s; is `ltl-fleet sim` running?",
+                keys.clock(scenario.namespace),
+                args.start_timeout,
+            )
+            return 1
+        node.run(stop)
+        log.info("%s stopping: %s", args.robot, node.timing())
+    finally:
+        if node is not None:
+            node.stop_robot()
+            node.close()
+        session.close()
+    return 0

@@ -1,0 +1,152 @@
+"""From bus messages to the core's `Observation`, and from its `TickOutput` back to bus
+messages (pure): the agent node and the lockstep runner share both directions, so the
+distributed and the in-process runs feed the cores identically.
+
+Staleness rules: the robot's own pose counts only if tracked and at most ``STALE_POSE`` [s]
+old (else the core stops the robot); another body's pose older than ``STALE_OTHER`` [s], or
+untracked, is its last known position with zero velocity; in priority mode a neighbour's
+state older than ``replan.neighbour_timeout``, or of a robot whose liveliness token vanished,
+is ignored (it is then an uncooperative obstacle, seen through mocap only); teleop older
+than ``hil.teleop_timeout`` or with the deadman released is no input.
+"""
+
+from __future__ import annotations
+
+from agents.core import Observation, Other, TickOutput
+from agents.perception import BodyTracker
+from protocol import keys
+from protocol.messages import Event, Message, Plan, Pose, RobotState, Teleop, Twist
+from protocol.scenario import Scenario
+
+__all__ = ["HUMAN_RADIUS", "STALE_OTHER", "STALE_POSE", "ObservationBuilder", "tick_messages"]
+
+STALE_POSE = 0.3
+"""[s] the robot stops when its own pose is older than this."""
+STALE_OTHER = 1.0
+"""[s] another body's pose older than this is its last known position (kept as an obstacle)."""
+HUMAN_RADIUS = 0.25
+"""[m] radius assumed for tracked bodies the scenario does not know (a person with a marker)."""
+
+
+class ObservationBuilder:
+    """Keeps the latest inputs of one agent and builds its observation at a given time."""
+
+    def __init__(self, scenario: Scenario, robot_id: str) -> None:
+        self.scenario = scenario
+        self.id = robot_id
+        self.priority_mode = scenario.coordination == "priority"
+        self.radius = {r.id: r.params.radius for r in scenario.robots} | {
+            h.id: h.radius for h in scenario.humans
+        }
+        self.humans = {h.id for h in scenario.humans}
+        self.robots = {r.id for r in scenario.robots}
+        self.tracker = BodyTracker()
+        self.states: dict[str, RobotState] = {}
+        self.teleop: Teleop | None = None
+        self.estop = False
+        self.lost: set[str] = set()
+
+    def on_pose(self, pose: Pose) -> None:
+        self.tracker.update(pose.body, pose.t, pose.x, pose.y, pose.yaw, pose.tracked)
+
+    def on_state(self, state: RobotState) -> None:
+        if state.robot != self.id:
+            self.states[state.robot] = state
+
+    def on_teleop(self, teleop: Teleop) -> None:
+        self.teleop = teleop
+
+    def on_alive(self, robot_id: str, alive: bool) -> None:
+        if alive:
+            self.lost.discard(robot_id)
+        elif robot_id != self.id:
+            self.lost.add(robot_id)
+
+    def build(self, now: float) -> Observation:
+        """The observation at clock time ``now`` [s]."""
+        bodies = self.tracker.snapshot()
+        own = bodies.pop(self.id, None)
+        pose = None
+        if own is not None and own.tracked and 0.0 <= now - own.t <= STALE_POSE:
+            pose = (own.x, own.y, own.yaw)
+        others = []
+        for b in bodies.values():
+            fresh = b.tracked and now - b.t <= STALE_OTHER
+            others.append(
+                Other(
+                    b.id,
+                    b.x,
+                    b.y,
+                    b.vx if fresh else 0.0,
+                    b.vy if fresh else 0.0,
+                    self.radius.get(b.id, HUMAN_RADIUS),
+                    b.id in self.humans or b.id not in self.robots,
+                    fresh,
+                )
+            )
+        neighbours = {}
+        if self.priority_mode:
+            timeout = self.scenario.replan.neighbour_timeout
+            for rid, st in self.states.items():
+                if now - st.t <= timeout and rid not in self.lost:
+                    neighbours[rid] = st
+        teleop = None
+        tele = self.teleop
+        if (
+            tele is not None
+            and tele.deadman
+            and 0.0 <= now - tele.t <= self.scenario.hil.teleop_timeout
+        ):
+            teleop = (tele.vx, tele.vy, tele.w)
+        return Observation(now, pose, tuple(others), neighbours, teleop, self.estop)
+
+
+def tick_messages(
+    scenario: Scenario,
+    robot_id: str,
+    priority: int,
+    now: float,
+    seq: int,
+    out: TickOutput,
+    pose: tuple[float, float, float] | None,
+    plan: dict | None,
+) -> list[tuple[str, Message]]:
+    """The messages one tick publishes, with their keys: the command, the state (when the
+    pose is known), the plan (``plan`` given when it changed) and the events."""
+    ns = scenario.namespace
+    msgs: list[tuple[str, Message]] = [
+        (keys.cmd_vel(ns, robot_id), Twist(now, seq, robot_id, out.vx, out.vy, out.w, out.source))
+    ]
+    if pose is not None:
+        state = RobotState(
+            now,
+            seq,
+            robot_id,
+            pose[0],
+            pose[1],
+            pose[2],
+            out.region,
+            out.mode,
+            priority,
+            out.trajectory[:64],
+        )
+        msgs.append((keys.state(ns, robot_id), state))
+    if plan is not None:
+        msgs.append(
+            (
+                keys.plan(ns, robot_id),
+                Plan(
+                    now,
+                    robot_id,
+                    plan["prefix"],
+                    plan["suffix"],
+                    plan["action"],
+                    plan["buchi"],
+                    plan["replans"],
+                    plan["cost"],
+                ),
+            )
+        )
+    event_key = keys.event(ns, robot_id)
+    msgs.extend((event_key, Event(now, robot_id, e.kind, e.data)) for e in out.events)
+    return msgs

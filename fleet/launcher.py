@@ -1,0 +1,228 @@
+"""``ltl-fleet run SCENARIO``: the main job.
+
+Starts a Zenoh router (unless ``--connect`` names one), the recorder, one ``ltl-fleet agent``
+process per robot and the simulator, each as its own OS process with its log in the run
+directory; shows a live progress line (sim time, per robot: current region, mode, goal
+visits, conflicts, least distance so far); stops everything after ``--duration`` of sim
+time or on Ctrl-C, signalling only the processes it started and leaving none behind; then
+writes ``DIR/run.mcap`` (the recording) and ``DIR/summary.json`` (`fleet.metrics`, computed
+from the recording) and exits non-zero on any collision or task violation.
+
+``--lockstep`` runs the same cores with the world in this one process instead
+(`fleet.lockstep`): deterministic and as fast as the CPU allows, writing the same files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import threading
+import time
+from pathlib import Path
+
+from fleet.metrics import RunMetrics
+from fleet.processes import ChildProcesses, free_port, ltl_fleet_argv
+from fleet.recording import read_recording
+from fleet.report import summarize
+from protocol import keys
+from protocol.bus import BusError, load_config, open_session
+from protocol.errors import FleetError
+from protocol.messages import Clock, DecodeError, decode
+from protocol.process import stop_on_signals
+from protocol.scenario import Scenario, load_scenario, resolve_scenario_path
+
+log = logging.getLogger("ltl-fleet.run")
+
+__all__ = ["RunError", "configure", "main", "print_summary"]
+
+
+class RunError(FleetError, RuntimeError):
+    """A process of the run died or never became ready."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario file, or the name of a shipped one (exp1_local)")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="sim time [s] (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--speed", type=float, default=1.0, help="real-time factor K of the simulator (default 1)"
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", default=None, help="run directory (default: runs/<scenario>)"
+    )
+    parser.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=[],
+        help="use this running router instead of starting one (repeatable)",
+    )
+    parser.add_argument(
+        "--config", metavar="FILE", default="broker_config/client.json5", help="Zenoh client config"
+    )
+    parser.add_argument(
+        "--lockstep", action="store_true", help="run the world and every agent in this process"
+    )
+    parser.add_argument("--seed", type=int, default=None, help="override the scenario's sim.seed")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def print_summary(summary: dict, stream=sys.stdout) -> None:
+    """The summary as a few readable lines."""
+    md = summary["min_distance"]
+    print(
+        f"{summary['scenario']}: {summary['duration']:.1f} s, collisions {summary['collisions']}, "
+        f"least distance robot-robot {md['robot_robot']} m, robot-human {md['robot_human']} m",
+        file=stream,
+    )
+    for rid, r in summary["robots"].items():
+        visits = ", ".join(f"{k}:{v}" for k, v in r["visits"].items())
+        ms = r["replan_ms"]
+        print(
+            f"  {rid}: visits {visits or '-'}; suffix cycles {r['suffix_cycles']}; conflicts "
+            f"{r['conflicts']}; replans {r['replans']} (p50 {ms['p50']} p99 {ms['p99']} ms); "
+            f"violations {r['violations']}; deadlocks {r['deadlocks']}",
+            file=stream,
+        )
+
+
+class Progress:
+    """The live progress line, from a client session's view of the bus."""
+
+    def __init__(self, scenario: Scenario, session, quiet: bool) -> None:
+        self.metrics = RunMetrics(scenario)
+        self.quiet = quiet
+        self.sim_t = 0.0
+        self._clock_key = keys.clock(scenario.namespace)
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.everything(scenario.namespace), self._on_sample)
+        self._tty = sys.stdout.isatty()
+        self._last_print = 0.0
+
+    def _on_sample(self, sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = decode(sample.payload.to_bytes())
+        except DecodeError:
+            return
+        with self._lock:
+            if key == self._clock_key and isinstance(msg, Clock):
+                self.sim_t = msg.t
+            self.metrics.feed(key, msg)
+
+    def show(self, final: bool = False) -> None:
+        if self.quiet:
+            return
+        now = time.monotonic()
+        if not final and not self._tty and now - self._last_print < 10.0:
+            return
+        self._last_print = now
+        with self._lock:
+            line = self.metrics.progress_line()
+        if self._tty:
+            print("\r" + line[:250].ljust(120), end="\n" if final else "", flush=True)
+        else:
+            print(line, flush=True)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def run_distributed(
+    args: argparse.Namespace, scenario: Scenario, scenario_path: Path, out: Path
+) -> int:
+    duration = args.duration if args.duration is not None else scenario.duration
+    children = ChildProcesses(out)
+    cli = ltl_fleet_argv()
+    stop = stop_on_signals()
+    recording = out / "run.mcap"
+    endpoints = list(args.connect)
+    session = progress = None
+    try:
+        if not endpoints:
+            endpoint = f"tcp/127.0.0.1:{free_port()}"
+            children.start("router", [*cli, "router", "--listen", endpoint])
+            children.wait_ready("router", "router listening on", 30.0)
+            endpoints = [endpoint]
+        bus = ["--config", args.config]
+        for e in endpoints:
+            bus += ["--connect", e]
+        s = str(scenario_path)
+        children.start("recorder", [*cli, "record", "--scenario", s, "-o", str(recording), *bus])
+        children.wait_ready("recorder", "recording", 30.0)
+        for robot in scenario.robots:
+            children.start(robot.id, [*cli, "agent", "--scenario", s, "--robot", robot.id, *bus])
+        sim = [
+            *cli,
+            "sim",
+            "--scenario",
+            s,
+            "--speed",
+            str(args.speed),
+            "--duration",
+            str(duration),
+            *bus,
+        ]
+        if args.seed is not None:
+            sim += ["--seed", str(args.seed)]
+        children.start("sim", sim)
+        try:
+            session = open_session(load_config(args.config, endpoints, identity="operator"))
+            progress = Progress(scenario, session, args.quiet)
+        except BusError as exc:
+            log.warning("no progress line: %s", exc)
+        sim_child = children.children["sim"]
+        while not stop.is_set() and sim_child.alive():
+            dead = [c for c in children.dead() if c.name != "sim"]
+            if dead:
+                c = dead[0]
+                raise RunError(
+                    f"{c.name} exited with status {c.proc.returncode} (log {c.log}):\n{c.output()}"
+                )
+            if progress is not None:
+                progress.show()
+            stop.wait(0.5)
+        if progress is not None:
+            progress.show(final=True)
+        if sim_child.proc.poll() not in (None, 0):
+            raise RunError(f"the simulator failed (log {sim_child.log}):\n{sim_child.output()}")
+    finally:
+        if progress is not None:
+            progress.close()
+        if session is not None:
+            session.close()
+        children.stop("sim")
+        for robot in scenario.robots:
+            children.stop(robot.id)
+        children.stop("recorder", timeout=30.0)
+        children.stop_all()
+    summary = summarize(read_recording(recording))
+    return _finish(summary, out)
+
+
+def _finish(summary: dict, out: Path) -> int:
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print_summary(summary)
+    print(f"wrote {out / 'run.mcap'} and {out / 'summary.json'}")
+    bad = summary["collisions"] + sum(r["violations"] for r in summary["robots"].values())
+    return 1 if bad else 0
+
+
+def main(args: argparse.Namespace) -> int:
+    scenario_path = resolve_scenario_path(args.scenario).resolve()
+    scenario = load_scenario(scenario_path)
+    if not args.speed > 0:
+        raise RunError(f"--speed must be positive, got {args.speed}")
+    out = Path(args.out) if args.out else Path("runs") / scenario_path.stem
+    out.mkdir(parents=True, exist_ok=True)
+    if args.lockstep:
+        from fleet.lockstep import run_lockstep
+
+        summary = run_lockstep(
+            scenario, scenario_path, out, args.duration, args.seed, quiet=args.quiet
+        )
+        return _finish(summary, out)
+    return run_distributed(args, scenario, scenario_path, out)

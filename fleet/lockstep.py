@@ -1,0 +1,139 @@
+"""``ltl-fleet run SCENARIO --lockstep``: the world and every agent core in one process.
+
+Deterministic and as fast as the CPU allows: the simulator's `World` steps at ``sim.rate``;
+every ``1 / control.rate`` s each robot's `AgentCore` ticks on the observation its node would
+have built (`agents.observer`, from the same mocap poses, neighbour states, liveliness and
+e-stop), and its outputs are the messages its node would have published. Everything is
+encoded and recorded as on the bus, so the run directory holds the same ``run.mcap`` and
+``summary.json`` as a distributed run. Two runs with the same seed make the same
+recording (up to the measured re-planning latencies, which are measurements).
+
+Simplifications against the distributed runner, all in the direction of determinism:
+commands take effect at the next world step (no transport delay) and agents tick in robot
+order at the same instant.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+from agents.core import AgentCore
+from agents.observer import ObservationBuilder, tick_messages
+from fleet.metrics import RunMetrics
+from fleet.recording import RecordingWriter, read_recording
+from fleet.report import summarize
+from protocol import keys
+from protocol.messages import Clock, Event, Message, Pose, encode
+from protocol.scenario import Scenario
+from sim.world import World
+
+log = logging.getLogger("ltl-fleet.lockstep")
+
+__all__ = ["LockstepRun", "run_lockstep"]
+
+
+class LockstepRun:
+    """One deterministic in-process run (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
+        self.scenario = scenario
+        self.world = World.from_scenario(scenario, seed=seed)
+        self.cores = {r.id: AgentCore(scenario, r.id) for r in scenario.robots}
+        self.inputs = {r.id: ObservationBuilder(scenario, r.id) for r in scenario.robots}
+        self.seq = dict.fromkeys(self.cores, 0)
+        self.ns = scenario.namespace
+        self.sim_dt = 1.0 / scenario.sim.rate
+        self.ticks_per_control = max(1, round(scenario.sim.rate / scenario.control.rate))
+        self._step = 0
+
+    def _deliver(self, key: str, message: Message, sink) -> None:
+        """What the bus would do: hand the message to its subscribers and the recorder."""
+        if isinstance(message, Pose):
+            for b in self.inputs.values():
+                b.on_pose(message)
+        elif message.KIND == "state" and self.scenario.coordination == "priority":
+            for b in self.inputs.values():
+                b.on_state(message)
+        sink(key, message)
+
+    def step(self, sink) -> None:
+        """One world step; every ``ticks_per_control`` steps, a control tick of every agent.
+        ``sink(key, message)`` receives every message the run publishes."""
+        world = self.world
+        if self._step % self.ticks_per_control == 0:
+            now = world.t
+            for rid, core in self.cores.items():
+                obs = self.inputs[rid].build(now)
+                out = core.step(obs)
+                self.seq[rid] += 1
+                plan = core.plan_summary() if out.plan_changed else None
+                for key, msg in tick_messages(
+                    self.scenario, rid, core.spec.priority, now, self.seq[rid], out, obs.pose, plan
+                ):
+                    self._deliver(key, msg, sink)
+                world.set_command(rid, out.vx, out.vy, out.w, now)
+        for c in world.step(self.sim_dt):
+            for me, other in ((c.a, c.b), (c.b, c.a)):
+                if world.has_robot(me):
+                    sink(
+                        keys.event(self.ns, me),
+                        Event(c.t, "sim", "collision", {"other": other, "distance": c.distance}),
+                    )
+        t = world.t
+        for p in world.poses():
+            self._deliver(
+                keys.mocap(self.ns, p.body), Pose(t, p.body, p.x, p.y, p.yaw, p.tracked), sink
+            )
+        sink(keys.clock(self.ns), Clock(t, 1.0))  # no real-time factor in lockstep
+        self._step += 1
+
+
+def run_lockstep(
+    scenario: Scenario,
+    scenario_path: Path,
+    out: Path,
+    duration: float | None = None,
+    seed: int | None = None,
+    quiet: bool = False,
+) -> dict:
+    """Run, record into ``out/run.mcap`` and return the summary."""
+    duration = scenario.duration if duration is None else duration
+    run = LockstepRun(scenario, seed)
+    progress = RunMetrics(scenario)
+    writer = RecordingWriter(
+        out / "run.mcap",
+        scenario,
+        scenario_path.read_text(encoding="utf-8"),
+        {
+            "scenario": scenario.name,
+            "namespace": scenario.namespace,
+            "clock": "sim",
+            "runner": "lockstep",
+        },
+    )
+
+    def sink(key: str, message: Message) -> None:
+        writer.write(key, encode(message), run.world.t)
+        progress.feed(key, message)
+
+    t0 = time.perf_counter()
+    next_print = 10.0
+    try:
+        while run.world.t < duration - 1e-9:
+            run.step(sink)
+            if not quiet and run.world.t >= next_print:
+                next_print += 10.0
+                print(progress.progress_line(), flush=True)
+    finally:
+        writer.finish()
+    wall = time.perf_counter() - t0
+    log.info(
+        "lockstep: %.1f s of sim time in %.1f s (x%.1f)",
+        run.world.t,
+        wall,
+        run.world.t / max(wall, 1e-9),
+    )
+    # The same summary code as a distributed run: from the recording alone.
+    return summarize(read_recording(out / "run.mcap"))
