@@ -1,0 +1,76 @@
+"""The lockstep runner: deterministic, and writing the same files as a distributed run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fleet.cli import main
+from fleet.recording import read_recording
+
+
+def run(tmp: Path, name: str, *extra: str) -> dict:
+    out = tmp / name
+    assert (
+        main(
+            [
+                "run",
+                "exp1_commfree_human",
+                "--lockstep",
+                "--duration",
+                "20",
+                "--out",
+                str(out),
+                "--quiet",
+                *extra,
+            ]
+        )
+        == 0
+    )
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_same_seed_same_summary_and_recording(tmp_path: Path) -> None:
+    a = run(tmp_path, "a")
+    b = run(tmp_path, "b")
+    for s in (a, b):  # latencies are measurements, the rest is behaviour
+        for r in s["robots"].values():
+            r.pop("replan_ms")
+    assert a == b
+    ra, rb = (
+        read_recording(tmp_path / "a" / "run.mcap"),
+        read_recording(tmp_path / "b" / "run.mcap"),
+    )
+    poses = lambda r: [s.payload for s in r.samples if s.key.startswith("fleet/mocap/")]  # noqa: E731
+    assert poses(ra) == poses(rb)
+    c = run(tmp_path, "c", "--seed", "99")  # another seed walks the person elsewhere
+    assert poses(read_recording(tmp_path / "c" / "run.mcap")) != poses(ra)
+    assert c["scenario"] == a["scenario"]
+
+
+def test_lockstep_recording_has_the_distributed_channels(tmp_path: Path) -> None:
+    run(tmp_path, "d")
+    rec = read_recording(tmp_path / "d" / "run.mcap")
+    assert rec.info["runner"] == "lockstep"
+    for topic in (
+        "fleet/clock",
+        "fleet/mocap/human0",
+        "fleet/robot/rosie0/cmd_vel",
+        "fleet/robot/rosie1/state",
+        "/scene",
+        "/plot/rosie1/cmd_vel",
+    ):
+        assert topic in rec.topics
+    out = tmp_path / "report"
+    assert main(["report", str(tmp_path / "d" / "run.mcap"), "--out", str(out)]) == 0
+    for name in (
+        "trajectories.png",
+        "position_time.png",
+        "velocities.png",
+        "distances.png",
+        "summary.json",
+    ):
+        assert (out / name).stat().st_size > 1000 or name == "summary.json"
+    assert json.loads((out / "summary.json").read_text()) == json.loads(
+        (tmp_path / "d" / "summary.json").read_text()
+    )

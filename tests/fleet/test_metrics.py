@@ -1,0 +1,94 @@
+"""Run metrics from messages: visits, violations (the robot's own automaton), collisions,
+least distances, conflicts and re-planning latencies."""
+
+from __future__ import annotations
+
+import pytest
+
+from fleet.metrics import RunMetrics, percentiles
+from fleet.task_monitor import TaskMonitor
+from protocol import keys
+from protocol.messages import Event, Pose
+from protocol.scenario import load_scenario
+
+
+def feed_path(
+    metrics: RunMetrics, robot: str, points: list[tuple[float, float]], t0: float = 0.0
+) -> float:
+    t = t0
+    for x, y in points:
+        metrics.feed(keys.mocap("fleet", robot), Pose(t, robot, x, y, 0.0))
+        t += 0.1
+    return t
+
+
+def test_visits_count_entries_not_the_start() -> None:
+    m = RunMetrics(load_scenario("exp1_local"))
+    # rosie0 starts in R7 (-2,-1), goes to R8 (-1,-1), R14 (-1,0), back to R8.
+    feed_path(m, "rosie0", [(-2, -1), (-1.6, -1), (-1, -1), (-1, -0.4), (-1, 0), (-1, -1)])
+    assert dict(m.robots["rosie0"].visits) == {"R8": 2, "R14": 1}
+    assert m.robots["rosie0"].region == "R8"
+
+
+def test_entering_a_forbidden_region_counts_violations() -> None:
+    scenario = load_scenario("exp2_local")
+    m = RunMetrics(scenario, TaskMonitor.for_robot)
+    # rosie1: [] !R20, starts in R13 (-2, 0); R19 (-2, 1) is fine, R20 (-1, 1) is not.
+    feed_path(m, "rosie1", [(-2, 0), (-2, 1), (-1, 1), (-2, 1), (-1, 1)])
+    assert m.robots["rosie1"].violations == 2
+    assert m.violations == 2
+    m2 = RunMetrics(scenario, TaskMonitor.for_robot)
+    feed_path(m2, "rosie1", [(-2, 0), (-2, -1), (-1, -1), (-1, 0)])
+    assert m2.violations == 0
+
+
+def test_task_monitor_judges_goals_reachable() -> None:
+    """`[]<> R26 && [] !R20`: walking into a corner is fine, into R20 is not."""
+    mon = TaskMonitor.for_robot(load_scenario("exp2_local"), "rosie1")
+    mon.start("R13")
+    assert not mon.enter("R19")
+    assert not mon.enter("R25")
+    assert mon.enter("R20")  # diagonal from R25: through R19 or R26, then R20 either way
+    assert mon.untrackable == 0
+    mon2 = TaskMonitor.for_robot(load_scenario("exp2_local"), "rosie1")
+    mon2.start("R13")
+    assert mon2.enter("R14") is False
+    assert mon2.enter("R20") is True
+
+
+def test_least_distances_and_collisions() -> None:
+    s = load_scenario("exp1_commfree_human")
+    m = RunMetrics(s)
+    m.feed(keys.mocap("fleet", "rosie0"), Pose(1.0, "rosie0", 0.0, 0.0, 0.0))
+    m.feed(keys.mocap("fleet", "rosie1"), Pose(1.0, "rosie1", 0.7, 0.0, 0.0))
+    m.feed(keys.mocap("fleet", "human0"), Pose(1.0, "human0", 0.0, 1.2, 0.0))
+    m.feed(keys.mocap("fleet", "human0"), Pose(5.0, "human0", 0.0, 0.1, 0.0))  # too late to pair
+    assert m.min_robot_robot == pytest.approx(0.7)
+    assert m.min_robot_human == pytest.approx(1.2)
+    assert m.robots["rosie1"].least_distance == pytest.approx(0.7)
+    # The simulator reports a collision on both robots' keys: one collision.
+    for me, other in (("rosie0", "rosie1"), ("rosie1", "rosie0")):
+        m.feed(
+            keys.event("fleet", me),
+            Event(2.0, "sim", "collision", {"other": other, "distance": 0.5}),
+        )
+    assert m.collisions == 1
+    assert m.summary()["collisions"] == 1
+
+
+def test_events_count_conflicts_replans_and_cycles() -> None:
+    m = RunMetrics(load_scenario("exp1_local"))
+    k = keys.event("fleet", "rosie1")
+    for i in range(3):
+        m.feed(k, Event(float(i), "rosie1", "conflict", {"with": "rosie0"}))
+    for ms in (1.0, 2.0, 30.0):
+        m.feed(k, Event(5.0, "rosie1", "replan", {"latency_ms": ms}))
+    m.feed(k, Event(6.0, "rosie1", "task", {"reached": "R17", "suffix_cycles": 4}))
+    m.feed(k, Event(7.0, "rosie1", "deadlock", {"with": "rosie0"}))
+    r = m.summary()["robots"]["rosie1"]
+    assert (r["conflicts"], r["replans"], r["suffix_cycles"], r["deadlocks"]) == (3, 3, 4, 1)
+    assert r["replan_ms"] == {"p50": 2.0, "p99": pytest.approx(29.44), "max": 30.0}
+
+
+def test_percentiles_of_nothing() -> None:
+    assert percentiles([]) == {"p50": None, "p99": None, "max": None}

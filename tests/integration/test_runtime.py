@@ -1,0 +1,149 @@
+"""The distributed runtime over real processes: a router, the simulator, the recorder and two
+agents, started with the very command lines of docker-compose.yml (endpoints pointed at a
+loopback router instead of the compose network)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import threading
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fleet.cli import build_parser
+from fleet.recording import read_recording
+from fleet.report import summarize
+from protocol import keys
+from protocol.bus import load_config, open_session, subscribe
+from protocol.messages import Clock, Pose, Twist
+from tests.harness import ProcessGroup, free_port, ltl_fleet_command, wait_until
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPOSE = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+
+
+def compose_command(service: str, scenario: str = "exp1_local") -> list[str]:
+    """A compose service's command with the scenario variable filled in."""
+    command = COMPOSE["services"][service]["command"]
+    return [part.replace("${SCENARIO:-exp1_local}", scenario) for part in command]
+
+
+def test_compose_file_parses_and_what_it_mounts_exists() -> None:
+    services = COMPOSE["services"]
+    assert {"router", "sim", "recorder", "rosie0", "rosie1"} <= set(services)
+    assert (ROOT / "Dockerfile").is_file()
+    for name, service in services.items():
+        for volume in service.get("volumes", []):
+            source, _, rest = volume.partition(":")
+            if rest.endswith(":ro"):  # read-only mounts are the configs and scenarios
+                assert (ROOT / source).exists(), f"{name} mounts missing {source}"
+        command = compose_command(name)
+        if "--config" in command:
+            assert (ROOT / command[command.index("--config") + 1]).is_file()
+        args = build_parser(only=command[0]).parse_args(command)  # every command parses
+        assert args.command == command[0]
+
+
+def test_every_compose_command_runs_help() -> None:
+    for name in COMPOSE["services"]:
+        command = compose_command(name)
+        done = subprocess.run(
+            [*ltl_fleet_command(), command[0], "--help"], capture_output=True, timeout=60
+        )
+        assert done.returncode == 0, (name, done.stderr)
+
+
+class Watch:
+    """A client session recording the clock and rosie1's commands as the test goes."""
+
+    def __init__(self, endpoint: str) -> None:
+        self.session = open_session(load_config(connect=[endpoint]))
+        self.t = 0.0
+        self._lock = threading.Lock()
+        self._subs = [
+            subscribe(self.session, keys.clock("fleet"), self._clock, Clock),
+        ]
+
+    def _clock(self, key: str, msg: Clock) -> None:
+        with self._lock:
+            self.t = msg.t
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self.session.close()
+
+
+@pytest.mark.process
+@pytest.mark.slow
+def test_exp1_distributed_with_an_agent_killed(procs: ProcessGroup, tmp_path: Path) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cli = ltl_fleet_command()
+    to_local = ["--connect", endpoint]
+    recording = tmp_path / "run.mcap"
+    procs.start("router", [*cli, *compose_command("router"), "--listen", endpoint])
+    assert procs.wait_for_output("router", "router listening on", 30), procs.describe()
+    procs.start("recorder", [*cli, *compose_command("recorder"), "-o", str(recording), *to_local])
+    assert procs.wait_for_output("recorder", "recording", 30), procs.describe()
+    for robot in ("rosie0", "rosie1"):
+        procs.start(robot, [*cli, *compose_command(robot), *to_local])
+    procs.start(
+        "sim", [*cli, *compose_command("sim"), *to_local, "--speed", "4", "--duration", "60"]
+    )
+    watch = Watch(endpoint)
+    try:
+        # Kill rosie1's agent outright halfway through.
+        assert wait_until(lambda: watch.t >= 30.0, 60), procs.describe()
+        procs.stop("rosie1", sig=9)
+        t_kill = watch.t
+        assert wait_until(lambda: procs.procs["sim"].poll() is not None, 60), procs.describe()
+        assert procs.procs["sim"].returncode == 0, procs.describe()
+    finally:
+        watch.close()
+    procs.stop("rosie0")
+    assert procs.stop("recorder", timeout=30) == 0, procs.describe()
+
+    rec = read_recording(recording)
+    # Every channel reads back: raw keys and the Foxglove views.
+    for topic in (
+        "fleet/clock",
+        "fleet/mocap/rosie0",
+        "fleet/mocap/rosie1",
+        "fleet/robot/rosie0/cmd_vel",
+        "fleet/robot/rosie0/state",
+        "fleet/robot/rosie0/plan",
+        "fleet/robot/rosie0/event",
+        "fleet/robot/rosie1/cmd_vel",
+        "/scene",
+        "/log",
+        "/plot/rosie0/cmd_vel",
+        "/plot/rosie0/state",
+    ):
+        assert topic in rec.topics, topic
+    assert rec.topics["fleet/clock"] == "msgpack" and rec.topics["/scene"] == "json"
+    summary = summarize(rec)
+    assert summary["collisions"] == 0
+    r0, r1 = summary["robots"]["rosie0"], summary["robots"]["rosie1"]
+    assert r0["visits"].get("R8", 0) >= 2 and r0["visits"].get("R20", 0) >= 2, json.dumps(summary)
+    assert r1["visits"].get("R17", 0) >= 1 and r1["visits"].get("R21", 0) >= 1, json.dumps(summary)
+    assert r0["violations"] == 0 and r1["violations"] == 0
+
+    # The simulator's watchdog stopped rosie1 within 0.5 s of its last command ...
+    last_cmd = max(s.message.t for s in rec.of_kind(Twist) if s.message.robot == "rosie1")
+    assert last_cmd <= t_kill + 0.5
+    after = [
+        s.message for s in rec.of_kind(Pose)
+        if s.message.body == "rosie1" and s.message.t >= last_cmd + 0.5
+    ]  # fmt: skip
+    assert after, "rosie1's poses after the kill were recorded"
+    assert max(math.hypot(p.x - after[0].x, p.y - after[0].y) for p in after) < 1e-9
+    # ... and rosie0 carried on with its task.
+    r0_after = [
+        s.message for s in rec.of_kind(Pose)
+        if s.message.body == "rosie0" and s.message.t >= last_cmd + 5.0
+    ]  # fmt: skip
+    regions = {rec.scenario.workspace.region_at(p.x, p.y) for p in r0_after}
+    assert {"R8", "R20"} <= regions
