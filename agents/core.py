@@ -27,6 +27,7 @@ from agents.control import Body, BodyTwist, NavigationMpc, SafetyFilter
 from agents.executive import Executive
 from agents.planning.errors import UnsatisfiableError
 from agents.planning.planner import RobotPlanner
+from hil.mixing import MixedInitiative
 from protocol.messages import RobotState
 from protocol.scenario import Scenario
 
@@ -115,6 +116,7 @@ class AgentCore:
         self.executive = Executive(self.planner, timer=timer)
         self.nav = NavigationMpc(self.params, scenario.control)
         self.shield = SafetyFilter(self.params, scenario.safety, self.dt)
+        self.mixer = MixedInitiative.from_scenario(scenario, robot_id)
         self.mode = "idle"
         self.region = self.spec.start
         self._nav_key: tuple[str, str] | None = None
@@ -122,6 +124,7 @@ class AgentCore:
         self._step_revision = -1
         self._action_since: float | None = None
         self._plan_revision = -1
+        self._driven = False
         self._events: list[CoreEvent] = []
 
     # -- helpers -----------------------------------------------------------------------------
@@ -186,12 +189,27 @@ class AgentCore:
             return self._stop("fault", region, reason="task violated")
         self._advance_steps(obs.t, x, y)
         cmd, source, trajectory = self._navigate(obs.t, obs.pose)
-        bodies = self.bodies_in_range(obs.pose, obs.others)
-        if bodies:
-            cmd = self.shield.solve(obs.pose, cmd, bodies).command
-        if self.mode in ("idle", "stop", "fault"):
-            self._set_mode("navigate")
+        mode = "navigate"
+        if obs.teleop is not None:
+            cmd, source = self._mix(obs, cmd)
+            mode = "teleop"
+        elif self._driven:
+            self._driven = False
+            self.replan_now()  # the human let go: re-plan from where the robot is (issue 7)
+        # Every command passes the hard filter, whoever produced it: it saturates to the
+        # input box and keeps the safe distance to every body in range.
+        cmd = self.shield.solve(obs.pose, cmd, self.bodies_in_range(obs.pose, obs.others)).command
+        self._set_mode(mode)
         return self._output(cmd, source, region, trajectory)
+
+    def _mix(self, obs: Observation, u_r: BodyTwist) -> tuple[BodyTwist, str]:
+        """Thesis 5.3: u = u_r + kappa u_h, kappa from the distances to every body and to
+        every trap region of the current belief; published as a ``hil`` event (Fig. 6.21)."""
+        self._driven = True
+        traps = self.planner.trap_regions(self.executive.belief)
+        mix = self.mixer.step(obs.t, obs.pose, u_r, obs.teleop, obs.others, traps)
+        self._emit("hil", **mix.event_data())
+        return BodyTwist(*mix.command), mix.source
 
     def _on_region(self, region: str) -> None:
         seen = self.executive.observe(region)

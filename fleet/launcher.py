@@ -1,12 +1,13 @@
 """``ltl-fleet run SCENARIO``: the main job.
 
 Starts a Zenoh router (unless ``--connect`` names one), the recorder, one ``ltl-fleet agent``
-process per robot and the simulator, each as its own OS process with its log in the run
-directory; shows a live progress line (sim time, per robot: current region, mode, goal
-visits, conflicts, least distance so far); stops everything after ``--duration`` of sim
-time or on Ctrl-C, signalling only the processes it started and leaving none behind; then
-writes ``DIR/run.mcap`` (the recording) and ``DIR/summary.json`` (`fleet.metrics`, computed
-from the recording) and exits non-zero on any collision or task violation.
+process per robot, one scripted ``ltl-fleet joystick`` per ``teleop`` entry and the
+simulator, each as its own OS process with its log in the run directory; shows a live
+progress line (sim time, per robot: current region, mode, goal visits, conflicts, least
+distance so far); stops everything after ``--duration`` of sim time or on Ctrl-C,
+signalling only the processes it started and leaving none behind; then writes
+``DIR/run.mcap`` (the recording) and ``DIR/summary.json`` (`fleet.metrics`, computed from
+the recording) and exits non-zero on any collision or task violation.
 
 ``--lockstep`` runs the same cores with the world in this one process instead
 (`fleet.lockstep`): deterministic and as fast as the CPU allows, writing the same files.
@@ -155,6 +156,11 @@ def run_distributed(
         children.wait_ready("recorder", "recording", 30.0)
         for robot in scenario.robots:
             children.start(robot.id, [*cli, "agent", "--scenario", s, "--robot", robot.id, *bus])
+        for op in scenario.teleop:  # scripted operators (thesis experiment 3)
+            children.start(
+                f"joystick-{op.robot}",
+                [*cli, "joystick", "--robot", op.robot, "--scenario", s, "--script", *bus],
+            )
         sim = [
             *cli,
             "sim",
@@ -176,7 +182,12 @@ def run_distributed(
             log.warning("no progress line: %s", exc)
         sim_child = children.children["sim"]
         while not stop.is_set() and sim_child.alive():
-            dead = [c for c in children.dead() if c.name != "sim"]
+            dead = [
+                c
+                for c in children.dead()
+                if c.name != "sim"
+                and not (c.name.startswith("joystick-") and c.proc.returncode == 0)
+            ]
             if dead:
                 c = dead[0]
                 raise RunError(

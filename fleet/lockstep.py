@@ -24,6 +24,8 @@ from agents.observer import ObservationBuilder, tick_messages
 from fleet.metrics import RunMetrics
 from fleet.recording import RecordingWriter, read_recording
 from fleet.report import summarize
+from hil.script import load_script
+from hil.teleop import TeleopStream
 from protocol import keys
 from protocol.messages import Clock, Event, Message, Pose, encode
 from protocol.scenario import Scenario
@@ -31,7 +33,10 @@ from sim.world import World
 
 log = logging.getLogger("ltl-fleet.lockstep")
 
-__all__ = ["LockstepRun", "run_lockstep"]
+__all__ = ["TELEOP_RATE", "LockstepRun", "run_lockstep"]
+
+TELEOP_RATE = 50.0
+"""[Hz] scripted operators publish at the joystick node's rate."""
 
 
 class LockstepRun:
@@ -46,6 +51,16 @@ class LockstepRun:
         self.ns = scenario.namespace
         self.sim_dt = 1.0 / scenario.sim.rate
         self.ticks_per_control = max(1, round(scenario.sim.rate / scenario.control.rate))
+        self.ticks_per_teleop = max(1, round(scenario.sim.rate / TELEOP_RATE))
+        hil = scenario.hil
+        self.operators = [
+            (
+                op.robot,
+                load_script(op.script, hil.v_max, hil.w_max),
+                TeleopStream(op.robot, hil.v_max, hil.w_max),
+            )
+            for op in scenario.teleop
+        ]
         self._step = 0
 
     def _deliver(self, key: str, message: Message, sink) -> None:
@@ -62,6 +77,12 @@ class LockstepRun:
         """One world step; every ``ticks_per_control`` steps, a control tick of every agent.
         ``sink(key, message)`` receives every message the run publishes."""
         world = self.world
+        if self.operators and self._step % self.ticks_per_teleop == 0:
+            for robot, script, stream in self.operators:
+                msg = stream.step(world.t, script.sample(world.t))
+                if msg is not None:
+                    self.inputs[robot].on_teleop(msg)
+                    sink(keys.teleop(self.ns, robot), msg)
         if self._step % self.ticks_per_control == 0:
             now = world.t
             for rid, core in self.cores.items():

@@ -8,7 +8,7 @@ Figures in the style of thesis Figs. 6.4-6.6 (and 6.21 for human-driven robots):
 * ``velocities.png`` - each robot's commanded body-frame vx, vy and w with their limits;
 * ``distances.png`` - each robot's distance to its nearest body, safe distance marked;
 * ``hil_<robot>.png`` - for robots a person drove: mixed, autonomous and human velocities
-  over time, and the authority kappa (from the agents' ``mode``/``hil`` events).
+  over time, and the authority kappa (from the agents' ``hil`` events).
 
 and ``summary.json``, the run's metrics (`fleet.metrics`), recomputed from the recording.
 """
@@ -65,7 +65,6 @@ def summarize(recording: Recording) -> dict[str, Any]:
 
 def _series(recording: Recording) -> dict[str, Any]:
     """Time series per body and robot, from the recording."""
-    ns = recording.scenario.namespace
     poses: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
     cmds: dict[str, list[tuple[float, float, float, float, str]]] = defaultdict(list)
     teleop: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
@@ -80,28 +79,24 @@ def _series(recording: Recording) -> dict[str, Any]:
             cmds[m.robot].append((m.t, m.vx, m.vy, m.w, m.source))
         elif isinstance(m, Teleop) and m.deadman:
             teleop[m.robot].append((m.t, m.vx, m.vy, m.w))
-        elif isinstance(m, Event) and m.kind == "mode" and "kappa" in m.data:
+        elif isinstance(m, Event) and m.kind == "hil":
             try:
                 rid = keys.parse(s.key).ident
             except keys.KeyExprError:
                 continue
             d = m.data
-            vals = [
-                d.get(k, 0.0)
-                for k in (
-                    "kappa",
-                    "auto_vx",
-                    "auto_vy",
-                    "auto_w",
-                    "human_vx",
-                    "human_vy",
-                    "human_w",
-                )
-            ]
-            if all(isinstance(v, (int, float)) for v in vals):
-                hil[rid].append((m.t, *map(float, vals)))
-    del ns
+            u_r, u_h, kappa = d.get("u_r"), d.get("u_h"), d.get("kappa")
+            if isinstance(kappa, (int, float)) and _twist3(u_r) and _twist3(u_h):
+                hil[rid].append((m.t, float(kappa), *map(float, u_r), *map(float, u_h)))
     return {"poses": poses, "cmds": cmds, "teleop": teleop, "hil": hil}
+
+
+def _twist3(value: object) -> bool:
+    return (
+        isinstance(value, (list, tuple))
+        and len(value) == 3
+        and all(isinstance(v, (int, float)) for v in value)
+    )
 
 
 def _nearest(

@@ -75,6 +75,7 @@ EVENT_KINDS = (
     "estop",
     "wheel",  # HEBI wheel feedback
     "mocap",  # mocap bridge statistics
+    "hil",  # mixed-initiative control: kappa, distances, autonomous and human inputs
     "info",
 )
 

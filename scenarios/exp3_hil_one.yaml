@@ -21,3 +21,6 @@ humans:
 hil:
   v_max: 0.5
   w_max: 0.8
+teleop:                       # scripted operator (thesis 6.5): spin 180 degrees at 60 s, into
+  - {robot: rosie1, script: teleop/exp3_rosie1.txt}   # rosie0, explore 100-145 s, at the
+                                                      # person, into rosie2

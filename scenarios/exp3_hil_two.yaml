@@ -19,3 +19,6 @@ robots:
 hil:
   v_max: 0.5
   w_max: 0.8
+teleop:                       # scripted operators (thesis 6.5): from ~30 s both drive at the
+  - {robot: rosie0, script: teleop/exp3_two_rosie0.txt}   # other robots (once head-on),
+  - {robot: rosie1, script: teleop/exp3_two_rosie1.txt}   # explore and spin 180 degrees
