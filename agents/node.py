@@ -7,14 +7,17 @@ its plan when it changes and events. It holds the liveliness token
 ``<ns>/alive/agent/<id>`` once its planner is built (the simulator waits for it).
 
 Safety in the shell: the robot is commanded to stop (zero, source ``stop``) when its own pose
-is older than `agents.observer.STALE_POSE` (0.3 s) or untracked, on e-stop, and on exit (SIGTERM/SIGINT), after
-which it undeclares everything and closes the session. Malformed or foreign messages are
-rejected and counted per key, reported as ``reject`` events once a second.
+is older than `agents.observer.STALE_POSE` (0.3 s) or untracked, on e-stop, and on exit
+(SIGTERM/SIGINT), after which it undeclares everything and closes the session. Malformed or
+foreign messages are rejected and counted per key, reported as ``reject`` events once a
+second. Each tick waits for the next own mocap sample after its due time, so the command
+answers the freshest pose.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import threading
 import time
@@ -83,6 +86,7 @@ class AgentNode:
         self._lock = threading.Lock()
         self.inputs = ObservationBuilder(scenario, core.id)
         self._arrival: float | None = None
+        self._fresh_pose = threading.Event()
         self.rejected: dict[str, list] = {}
         self.tick_ms: deque[float] = deque(maxlen=10_000)
         self.latency_ms: deque[float] = deque(maxlen=10_000)
@@ -139,6 +143,8 @@ class AgentNode:
             self.inputs.on_pose(msg)
             if body == self.id and msg.tracked:
                 self._arrival = time.perf_counter()
+        if body == self.id:
+            self._fresh_pose.set()
 
     def _on_state(self, key: str, msg: RobotState) -> None:
         ident = self._ident(key)
@@ -204,7 +210,13 @@ class AgentNode:
         period = 1.0 / self.scenario.control.rate
         next_tick = self.clock.now()
         next_report = next_tick + 1.0
+        pose_period = 1.0 / self.scenario.sim.rate
         while self.clock.sleep_until(next_tick, stop):
+            # Tick on the next own mocap sample, so the command answers the freshest pose
+            # (latency = the core's work, not the pose's age); a missing sample only delays
+            # the tick by two mocap periods, then the core sees a stale pose and stops.
+            self._fresh_pose.clear()
+            self._fresh_pose.wait(2 * pose_period / max(getattr(self.clock, "speed", 1.0), 1e-3))
             now = self.clock.now()
             obs, arrival = self.observe(now)
             t0 = time.perf_counter()
@@ -274,6 +286,9 @@ def main(args: argparse.Namespace) -> int:
                 args.start_timeout,
             )
             return 1
+        # The planner's and solvers' objects live for the whole run: move them out of the
+        # collector's way so its pauses stay short during ticks.
+        gc.freeze()
         node.run(stop)
         log.info("%s stopping: %s", args.robot, node.timing())
     finally:
