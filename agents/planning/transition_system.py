@@ -1,0 +1,299 @@
+"""The robot's weighted finite transition system (wFTS, thesis 3.2.1 and 4.3.1).
+
+One state per region that is not blocked, or, with an action model (thesis 4.1.2), one per
+(region, load state). Moves go to the 4-connected neighbours (8-connected with
+``PlanningParams.diagonal``; a diagonal move needs both cells it cuts past to be free, so the
+robot never grazes a blocked corner) and keep the load; an action changes the load at its
+region and keeps the region, so every transition changes one dimension only. Every state has a
+self-loop ("stay") of weight 0. Weights: the distance between region centres for a move
+[m] (``cell`` or ``cell * sqrt(2)``), the declared cost for an action.
+
+The labelling ``L(x)`` is the region's name, its declared labels and the load state's name.
+
+States are ints ``x = slot * n_loads + load`` (``slot`` = rank of the region among the free
+regions, row-major) and the transition relation is a CSR adjacency (``indptr``,
+``indices``, ``weights``, ``action``), sorted by source then target, self-loops included.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from agents.planning.errors import PlanningError
+from protocol.scenario import ActionModel, Scenario
+from protocol.workspace import Workspace
+
+__all__ = [
+    "NO_ACTION",
+    "Transition",
+    "TransitionSystem",
+    "Transitions",
+    "build_transition_system",
+    "transition_system",
+]
+
+NO_ACTION = -1
+"""``action`` value of moves and stays."""
+
+
+class Transition(NamedTuple):
+    """One transition: its weight and its action's name (None for a move or a stay)."""
+
+    weight: float
+    action: str | None
+
+
+class Transitions(NamedTuple):
+    """Several transitions: weights and action indices (`NO_ACTION` for moves and stays)."""
+
+    weights: np.ndarray
+    actions: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class TransitionSystem:
+    """A wFTS over integer states; see the module docstring."""
+
+    workspace: Workspace
+    loads: tuple[str, ...]
+    """load states of the action model, () without one."""
+    action_names: tuple[str, ...]
+    region_of: np.ndarray
+    """``(num_states,)`` row-major workspace region index of each state."""
+    load_of: np.ndarray
+    """``(num_states,)`` load index of each state (0 without an action model)."""
+    state_of: np.ndarray
+    """``(num_regions * n_loads,)`` state of (region index, load), -1 for blocked regions."""
+    indptr: np.ndarray
+    indices: np.ndarray
+    weights: np.ndarray
+    """[m] for moves (centre distance), the action's cost for actions, 0 for stays."""
+    action: np.ndarray
+    """index into ``action_names`` per edge, `NO_ACTION` for moves and stays."""
+    initial_load: int
+    diagonal: bool
+    _label_regions: dict[str, np.ndarray] = field(init=False, repr=False)
+    _keys: list[np.ndarray] = field(init=False, repr=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        ws = self.workspace
+        marked: dict[str, list[int]] = {}
+        for name, labels in ws.labels.items():
+            for p in labels:
+                marked.setdefault(p, []).append(ws.index(name))
+        arrays = {p: np.array(sorted(v), dtype=np.int64) for p, v in marked.items()}
+        object.__setattr__(self, "_label_regions", arrays)
+
+    @property
+    def n_loads(self) -> int:
+        return max(1, len(self.loads))
+
+    @property
+    def num_states(self) -> int:
+        return int(self.region_of.shape[0])
+
+    @property
+    def num_edges(self) -> int:
+        """Transitions, self-loops included."""
+        return int(self.indices.shape[0])
+
+    def state(self, region: str, load: str | None = None) -> int:
+        """The state of a free region (and load state; the initial one when omitted)."""
+        ws = self.workspace
+        if region not in ws:
+            raise PlanningError(f"unknown region {region!r} (regions are R1..R{ws.rows * ws.cols})")
+        li = self.load_index(load)
+        x = int(self.state_of[ws.index(region) * self.n_loads + li])
+        if x < 0:
+            raise PlanningError(f"region {region} is blocked (a static obstacle)")
+        return x
+
+    def load_index(self, load: str | None) -> int:
+        """Index of a load state; the initial one for None."""
+        if load is None:
+            return self.initial_load
+        if load not in self.loads:
+            known = ", ".join(self.loads) if self.loads else "none: no action model"
+            raise PlanningError(f"unknown load state {load!r} (load states: {known})")
+        return self.loads.index(load)
+
+    def region(self, x: int) -> str:
+        """Region name of state ``x``."""
+        return f"R{int(self.region_of[x]) + 1}"
+
+    def load(self, x: int) -> str | None:
+        """Load state name of ``x``, None without an action model."""
+        return self.loads[int(self.load_of[x])] if self.loads else None
+
+    def labels(self, x: int) -> tuple[str, ...]:
+        """``L(x)``: region name, declared labels, load state."""
+        name = self.region(x)
+        out = self.workspace.region_labels(name)
+        return (*out, self.loads[int(self.load_of[x])]) if self.loads else out
+
+    def successors(self, x: int) -> np.ndarray:
+        """States reachable in one transition (the state itself included)."""
+        return self.indices[self.indptr[x] : self.indptr[x + 1]]
+
+    def edge(self, x: int, y: int) -> Transition:
+        """Weight and action name (None for a move or stay) of the transition ``x -> y``."""
+        found = self.edges([x], [y])
+        a = int(found.actions[0])
+        return Transition(float(found.weights[0]), None if a == NO_ACTION else self.action_names[a])
+
+    def edges(self, xs: list[int], ys: list[int]) -> Transitions:
+        """Weights and action indices (`NO_ACTION` for moves and stays) of the transitions
+        ``xs[i] -> ys[i]``, vectorised; `PlanningError` if one is not a transition."""
+        if not self._keys:
+            src = np.repeat(np.arange(self.num_states, dtype=np.int64), np.diff(self.indptr))
+            self._keys.append(src * self.num_states + self.indices)  # sorted: CSR order
+        keys = self._keys[0]
+        want = np.asarray(xs, dtype=np.int64) * self.num_states + np.asarray(ys, dtype=np.int64)
+        k = np.searchsorted(keys, want)
+        k_ok = np.minimum(k, keys.size - 1)
+        bad = (k >= keys.size) | (keys[k_ok] != want)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise PlanningError(
+                f"no transition {self.describe(int(xs[i]))} -> {self.describe(int(ys[i]))}"
+            )
+        return Transitions(self.weights[k], self.action[k])
+
+    def describe(self, x: int) -> str:
+        """``R7`` or ``R7/loaded``."""
+        load = self.load(x)
+        return self.region(x) if load is None else f"{self.region(x)}/{load}"
+
+    def proposition_states(self, proposition: str) -> np.ndarray:
+        """States whose label holds ``proposition``, sorted."""
+        ws = self.workspace
+        if proposition in self.loads:
+            return np.flatnonzero(self.load_of == self.loads.index(proposition))
+        if proposition in ws:
+            regions = np.array([ws.index(proposition)], dtype=np.int64)
+        else:
+            regions = self._label_regions.get(proposition, np.zeros(0, dtype=np.int64))
+        n = self.n_loads
+        states = self.state_of[(regions[:, None] * n + np.arange(n)[None, :]).ravel()]
+        return states[states >= 0]
+
+    def proposition_mask(self, proposition: str) -> np.ndarray:
+        """``(num_states,)`` bool: where ``proposition`` is in ``L(x)``."""
+        ws = self.workspace
+        if proposition in self.loads:
+            return self.load_of == self.loads.index(proposition)
+        if proposition in ws:
+            return self.region_of == ws.index(proposition)
+        marked = np.zeros(ws.rows * ws.cols, dtype=bool)
+        marked[self._label_regions.get(proposition, np.zeros(0, dtype=np.int64))] = True
+        return marked[self.region_of]
+
+
+def build_transition_system(scenario: Scenario) -> TransitionSystem:
+    """The wFTS of a scenario's workspace, action model and ``planning.diagonal``."""
+    return transition_system(scenario.workspace, scenario.actions, scenario.planning.diagonal)
+
+
+def transition_system(
+    ws: Workspace, actions: ActionModel | None = None, diagonal: bool = False
+) -> TransitionSystem:
+    """The wFTS of a workspace (its ``blocked`` regions left out) and optional actions.
+
+    Built as a padded table of transition *slots* per state, laid out in increasing target
+    order (the neighbours below, the left one, this region at each load -- the stay and the
+    actions --, the right one, the neighbours above), so the CSR needs no sort."""
+    loads = actions.states if actions is not None else ()
+    n_loads = max(1, len(loads))
+    rows, cols = ws.rows, ws.cols
+    n_regions = rows * cols
+    free = np.ones(n_regions, dtype=bool)
+    for name in ws.blocked:
+        free[ws.index(name)] = False
+    free_idx = np.flatnonzero(free)
+    n_free = free_idx.size
+    n_states = n_free * n_loads
+    state_of = np.full(n_regions * n_loads, -1, dtype=np.int64)
+    region_of = np.repeat(free_idx, n_loads)
+    load_of = np.tile(np.arange(n_loads), n_free)
+    state_of[region_of * n_loads + load_of] = np.arange(n_states)
+
+    if diagonal:
+        before = [(-1, -1), (-1, 0), (-1, 1), (0, -1)]
+        after = [(0, 1), (1, -1), (1, 0), (1, 1)]
+    else:
+        before = [(-1, 0), (0, -1)]
+        after = [(0, 1), (1, 0)]
+    # TS state of every (row, col, load), padded with a border of -1 (no state).
+    padded = np.full((rows + 2, cols + 2, n_loads), -1, dtype=np.int64)
+    padded[1:-1, 1:-1, :] = state_of.reshape(rows, cols, n_loads)
+
+    def shifted(dr: int, dc: int) -> np.ndarray:
+        return padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols, :]
+
+    def move_slot(dr: int, dc: int) -> tuple[np.ndarray, float]:
+        target = shifted(dr, dc)
+        if dr and dc:  # no corner cutting past a blocked cell
+            target = np.where((shifted(dr, 0) >= 0) & (shifted(0, dc) >= 0), target, -1)
+        target = target.reshape(n_regions, n_loads)[free_idx]
+        return target, ws.cell * (math.sqrt(2.0) if dr and dc else 1.0)
+
+    slots, slot_w, slot_a = [], [], []
+    for dr, dc in before:
+        t, w = move_slot(dr, dc)
+        slots.append(t)
+        slot_w.append(np.full(t.shape, w))
+        slot_a.append(np.full(t.shape, NO_ACTION))
+    here = np.arange(n_states).reshape(n_free, n_loads)
+    mid = np.full((n_free, n_loads, n_loads), -1, dtype=np.int64)
+    mid_w = np.zeros((n_free, n_loads, n_loads))
+    mid_a = np.full((n_free, n_loads, n_loads), NO_ACTION, dtype=np.int64)
+    li = np.arange(n_loads)
+    mid[:, li, li] = here  # the stay, weight 0
+    action_names: tuple[str, ...] = ()
+    initial_load = 0
+    if actions is not None:
+        action_names = tuple(a.name for a in actions.actions)
+        initial_load = loads.index(actions.initial)
+        slot_of_region = np.full(n_regions, -1, dtype=np.int64)
+        slot_of_region[free_idx] = np.arange(n_free)
+        for k, a in enumerate(actions.actions):
+            if a.from_state == a.to_state:
+                continue  # changes nothing: the stay already does it for free
+            sl = int(slot_of_region[ws.index(a.region)])
+            lf, lt = loads.index(a.from_state), loads.index(a.to_state)
+            if mid[sl, lf, lt] < 0 or a.cost < mid_w[sl, lf, lt]:  # keep the cheapest
+                mid[sl, lf, lt] = here[sl, lt]
+                mid_w[sl, lf, lt] = a.cost
+                mid_a[sl, lf, lt] = k
+    table = [s_[:, :, None] for s_ in slots] + [mid]
+    table_w = [w_[:, :, None] for w_ in slot_w] + [mid_w]
+    table_a = [a_[:, :, None] for a_ in slot_a] + [mid_a]
+    for dr, dc in after:
+        t, w = move_slot(dr, dc)
+        table.append(t[:, :, None])
+        table_w.append(np.full((*t.shape, 1), w))
+        table_a.append(np.full((*t.shape, 1), NO_ACTION))
+    full = np.concatenate(table, axis=2).reshape(n_states, -1)
+    full_w = np.concatenate(table_w, axis=2).reshape(n_states, -1)
+    full_a = np.concatenate(table_a, axis=2).reshape(n_states, -1)
+    present = full >= 0
+    indptr = np.zeros(n_states + 1, dtype=np.int64)
+    np.cumsum(present.sum(axis=1), out=indptr[1:])
+    return TransitionSystem(
+        workspace=ws,
+        loads=loads,
+        action_names=action_names,
+        region_of=region_of,
+        load_of=load_of,
+        state_of=state_of,
+        indptr=indptr,
+        indices=full[present],
+        weights=full_w[present].astype(np.float64),
+        action=full_a[present],
+        initial_load=initial_load,
+        diagonal=diagonal,
+    )

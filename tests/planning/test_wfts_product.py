@@ -1,0 +1,157 @@
+"""The workspace transition system (thesis 3.2.1, 4.3.1, 4.1.2) and the product automaton
+(3.2.4), checked against a networkx product built edge by edge."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.planning.errors import PlanningError
+from agents.planning.ltl import parse_task
+from agents.planning.product import build_product
+from agents.planning.transition_system import NO_ACTION, build_transition_system
+from agents.planning.translation import translate
+from protocol.scenario import load_scenario
+from tests.planning.conftest import (
+    RANDOM_TASKS,
+    grid_scenario,
+    oracle_product,
+    random_grid,
+    scenario_from_yaml,
+)
+
+PICK_AND_PLACE = """
+name: pick-and-place
+workspace:
+  rows: 3
+  cols: 4
+  cell: 1.0
+  labels: {R4: [r4], R6: [r4]}
+actions:
+  initial: unloaded
+  actions:
+    - {name: pick, region: R9, from: unloaded, to: loaded, cost: 0.5}
+    - {name: drop, region: R3, from: loaded, to: unloaded, cost: 0.5}
+robots:
+  - {id: r0, start: R1, task: "[]<> loaded && []<> unloaded && [] !r4"}
+"""
+
+
+def edge_set(ts) -> dict[tuple[int, int], tuple[float, int]]:
+    out = {}
+    for x in range(ts.num_states):
+        for k in range(ts.indptr[x], ts.indptr[x + 1]):
+            out[(x, int(ts.indices[k]))] = (float(ts.weights[k]), int(ts.action[k]))
+    return out
+
+
+def test_thesis_grid_four_connected() -> None:
+    ts = build_transition_system(load_scenario("exp1_local"))
+    assert ts.num_states == 30
+    assert ts.num_edges == 30 + 2 * (5 * 5 + 4 * 6)  # stays + moves both ways
+    edges = edge_set(ts)
+    r8, r9, r14, r15 = (ts.state(r) for r in ("R8", "R9", "R14", "R15"))
+    assert edges[(r8, r9)] == (1.0, NO_ACTION)
+    assert edges[(r8, r14)] == (1.0, NO_ACTION)
+    assert edges[(r8, r8)] == (0.0, NO_ACTION)
+    assert (r8, r15) not in edges  # diagonal
+    assert ts.labels(r8) == ("R8",)
+    for x in range(ts.num_states):  # CSR rows sorted by target
+        row = ts.indices[ts.indptr[x] : ts.indptr[x + 1]]
+        assert np.all(np.diff(row) > 0)
+
+
+def test_diagonal_moves_do_not_cut_blocked_corners() -> None:
+    sc = grid_scenario(3, 3, "[]<> R9", diagonal=True, blocked=["R2"])
+    ts = build_transition_system(sc)
+    edges = edge_set(ts)
+    r1, r4, r5, r6 = (ts.state(r) for r in ("R1", "R4", "R5", "R6"))
+    assert edges[(r4, ts.state("R8"))][0] == pytest.approx(math.sqrt(2))
+    assert (r1, r5) not in edges  # would graze the blocked R2
+    assert (r4, ts.state("R2") if False else r5) in edges
+    assert (r5, r6) in edges
+    with pytest.raises(PlanningError, match="blocked"):
+        ts.state("R2")
+    full = build_transition_system(grid_scenario(5, 6, "[]<> R9", diagonal=True))
+    assert full.num_edges == 30 + 2 * (5 * 5 + 4 * 6) + 2 * 2 * (4 * 5)
+
+
+def test_action_dimension() -> None:
+    sc = scenario_from_yaml(PICK_AND_PLACE)
+    ts = build_transition_system(sc)
+    assert ts.loads == ("unloaded", "loaded")
+    assert ts.num_states == 12 * 2
+    edges = edge_set(ts)
+    for (x, y), (_w, a) in edges.items():
+        same_region = ts.region_of[x] == ts.region_of[y]
+        same_load = ts.load_of[x] == ts.load_of[y]
+        assert same_region or same_load  # one dimension at a time
+        if a != NO_ACTION:
+            assert same_region and not same_load
+    pick = (ts.state("R9", "unloaded"), ts.state("R9", "loaded"))
+    drop = (ts.state("R3", "loaded"), ts.state("R3", "unloaded"))
+    assert edges[pick] == (0.5, ts.action_names.index("pick"))
+    assert edges[drop] == (0.5, ts.action_names.index("drop"))
+    assert (ts.state("R3", "unloaded"), ts.state("R3", "loaded")) not in edges
+    assert ts.labels(ts.state("R4", "loaded")) == ("R4", "r4", "loaded")
+    assert ts.state("R1") == ts.state("R1", "unloaded")  # the initial load
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_product_matches_networkx_oracle(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    blocked, labels = random_grid(rng, 3, 4, int(rng.integers(0, 3)))
+    task = RANDOM_TASKS[int(rng.integers(len(RANDOM_TASKS)))]
+    sc = grid_scenario(3, 4, task, labels=labels, blocked=blocked)
+    ts = build_transition_system(sc)
+    nba = translate(parse_task(task, sc.propositions))
+    start = ts.state("R1")
+    product = build_product(ts, nba, start)
+    graph, init = oracle_product(ts, nba, start)
+    ours = {
+        (int(product.ts_state[p]), int(product.nba_state[p])): p for p in range(product.num_states)
+    }
+    assert set(ours) == set(graph.nodes)  # exactly the forward-reachable pairs
+    got = {}
+    for p in range(product.num_states):
+        for k in range(product.indptr[p], product.indptr[p + 1]):
+            q = int(product.indices[k])
+            key = (
+                (int(product.ts_state[p]), int(product.nba_state[p])),
+                (int(product.ts_state[q]), int(product.nba_state[q])),
+            )
+            got[key] = float(product.weights[k])
+    want = {(u, v): d["weight"] for u, v, d in graph.edges(data=True)}
+    assert got == want
+    assert sorted(product.initial.tolist()) == sorted(ours[n] for n in init)
+    for (x, s), p in ours.items():
+        assert product.pid(x, s) == p
+        assert product.accepting[p] == (s in nba.accepting)
+        assert s in product.beta(x)
+    # reverse adjacency: predecessor lists with forward edge ids
+    for v in range(product.num_states):
+        for k in range(product.rindptr[v], product.rindptr[v + 1]):
+            e = int(product.redge[k])
+            assert int(product.indices[e]) == v
+            u = int(product.rindices[k])
+            assert product.indptr[u] <= e < product.indptr[u + 1]
+
+
+def test_forward_reachable_only() -> None:
+    sc = grid_scenario(3, 3, "[]<> a && [] !c", labels={"R9": ["a"], "R5": ["c"]})
+    ts = build_transition_system(sc)
+    nba = translate(parse_task("[]<> a && [] !c", sc.propositions))
+    product = build_product(ts, nba, ts.state("R1"))
+    r5 = ts.state("R5")
+    assert not (product.ts_state == r5).any()  # [] !c: nothing enters R5
+    assert product.beta(r5) == frozenset()
+
+
+def test_start_that_violates_the_task_gives_an_empty_product() -> None:
+    sc = grid_scenario(2, 2, "[] !R1 && []<> R4")
+    ts = build_transition_system(sc)
+    nba = translate(parse_task("[] !R1 && []<> R4", sc.propositions))
+    product = build_product(ts, nba, ts.state("R1"))
+    assert product.num_states == 0 and product.initial.size == 0
