@@ -92,10 +92,11 @@ class ObservationBuilder:
                     neighbours[rid] = st
         teleop = None
         tele = self.teleop
+        # |age| within the timeout: a joystick host's clock may run slightly ahead.
         if (
             tele is not None
             and tele.deadman
-            and 0.0 <= now - tele.t <= self.scenario.hil.teleop_timeout
+            and abs(now - tele.t) <= self.scenario.hil.teleop_timeout
         ):
             teleop = (tele.vx, tele.vy, tele.w)
         return Observation(now, pose, tuple(others), neighbours, teleop, self.estop)

@@ -1,4 +1,8 @@
-"""``ltl-fleet validate SCENARIO``: check a scenario file and print what was understood."""
+"""``ltl-fleet validate SCENARIO``: check a scenario file and print what was understood.
+
+Beyond the schema (`protocol.scenario`), it parses every robot's LTL task against the
+scenario's propositions and every scripted operator's teleop file, so a typo in a formula or
+a script line is reported before anything runs, naming the field or the file and line."""
 
 from __future__ import annotations
 
@@ -8,7 +12,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from protocol.scenario import Scenario, load_scenario
+from agents.planning.errors import TaskError
+from agents.planning.ltl import parse_task
+from agents.planning.planner import task_propositions
+from hil.script import load_script
+from protocol.scenario import Scenario, ScenarioError, load_scenario
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -92,8 +100,22 @@ def describe(scenario: Scenario) -> str:
     return "\n".join(lines)
 
 
+def check_semantics(scenario: Scenario) -> None:
+    """Tasks parse over the scenario's propositions and teleop scripts parse; the first
+    problem is raised as a `ScenarioError` naming the field (or the script's file:line)."""
+    props = task_propositions(scenario)
+    for i, robot in enumerate(scenario.robots):
+        try:
+            parse_task(robot.task, props)
+        except TaskError as exc:
+            raise ScenarioError(scenario.source, f"robots[{i}].task", str(exc)) from None
+    for teleop in scenario.teleop:
+        load_script(teleop.script, scenario.hil.v_max, scenario.hil.w_max)
+
+
 def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    check_semantics(scenario)
     if args.json:
         print(json.dumps(scenario_to_dict(scenario), indent=2))
     else:

@@ -46,12 +46,12 @@ def world_to_body(theta: float, vx: float, vy: float) -> tuple[float, float]:
     return (c * vx + s * vy, -s * vx + c * vy)
 
 
-def _arc_coefficients(wt: float, dt: float) -> tuple[float, float]:
-    """``sin(wt)/w`` and ``(1 - cos(wt))/w`` for ``wt = w*dt``, series near ``w = 0``."""
-    if abs(wt) < 1e-6:
-        return (dt * (1.0 - wt * wt / 6.0), dt * wt * 0.5)
-    w = wt / dt
-    return (math.sin(wt) / w, (1.0 - math.cos(wt)) / w)
+def _chord_gain(a: float) -> float:
+    """``sin(a) / a`` (1 at 0), by its series where the quotient would lose digits."""
+    if abs(a) < 1e-3:
+        a2 = a * a
+        return 1.0 - a2 / 6.0 + a2 * a2 / 120.0
+    return math.sin(a) / a
 
 
 def step_exact(
@@ -59,14 +59,16 @@ def step_exact(
 ) -> tuple[float, float, float]:
     """Exact discretisation of Eq. 4.2 over ``dt`` [s] with the body twist held constant.
 
-    The robot moves on a circular arc: integrating ``R(theta + w t) v`` over ``[0, dt]`` gives
-    ``R(theta) [[S, -C], [C, S]] v`` with ``S = sin(w dt)/w`` and ``C = (1 - cos(w dt))/w``.
+    The robot moves on a circular arc; its displacement is the chord: the body velocity
+    rotated by the mid-step heading ``theta + w dt / 2`` and scaled by
+    ``dt sin(w dt / 2) / (w dt / 2)`` (integrating ``R(theta + w t) v`` over ``[0, dt]``).
+    Written this way it stays accurate to rounding for every ``w``, ``w = 0`` included.
     """
-    s_coef, c_coef = _arc_coefficients(w * dt, dt)
-    dxb = s_coef * vx - c_coef * vy
-    dyb = c_coef * vx + s_coef * vy
-    c, s = math.cos(theta), math.sin(theta)
-    return (x + c * dxb - s * dyb, y + s * dxb + c * dyb, theta + w * dt)
+    a = 0.5 * w * dt
+    g = dt * _chord_gain(a)
+    phi = theta + a
+    c, s = math.cos(phi), math.sin(phi)
+    return (x + g * (c * vx - s * vy), y + g * (s * vx + c * vy), theta + w * dt)
 
 
 def step_exact_batch(
@@ -74,25 +76,25 @@ def step_exact_batch(
 ) -> np.ndarray:
     """`step_exact` for ``n`` robots at once: ``states`` and ``inputs`` are ``(n, 3)``.
 
-    Writes into ``out`` (which may be ``states``) to keep the simulator's loop allocation-free.
+    Writes into ``out`` (which may be ``states``); numpy temporaries of size ``n`` are
+    allocated per call.
     """
     theta = states[:, 2]
     vx, vy, w = inputs[:, 0], inputs[:, 1], inputs[:, 2]
-    wt = w * dt
-    small = np.abs(wt) < 1e-6
-    w_safe = np.where(small, 1.0, w)
-    s_coef = np.where(small, dt * (1.0 - wt * wt / 6.0), np.sin(wt) / w_safe)
-    c_coef = np.where(small, dt * wt * 0.5, (1.0 - np.cos(wt)) / w_safe)
-    dxb = s_coef * vx - c_coef * vy
-    dyb = c_coef * vx + s_coef * vy
-    c, s = np.cos(theta), np.sin(theta)
+    a = 0.5 * w * dt
+    small = np.abs(a) < 1e-3
+    a_safe = np.where(small, 1.0, a)
+    a2 = a * a
+    g = dt * np.where(small, 1.0 - a2 / 6.0 + a2 * a2 / 120.0, np.sin(a_safe) / a_safe)
+    phi = theta + a
+    c, s = np.cos(phi), np.sin(phi)
     if out is None:
         out = np.empty_like(states)
-    nx = states[:, 0] + c * dxb - s * dyb
-    ny = states[:, 1] + s * dxb + c * dyb
+    nx = states[:, 0] + g * (c * vx - s * vy)
+    ny = states[:, 1] + g * (s * vx + c * vy)
     out[:, 0] = nx
     out[:, 1] = ny
-    out[:, 2] = theta + wt
+    out[:, 2] = theta + 2.0 * a
     return out
 
 

@@ -225,6 +225,23 @@ class ReplanParams:
     """[s] wait before retrying a failed localTrajectory."""
     deadlock_time: float = 10.0
     """[s] no progress along the plan while in conflict for this long is a deadlock."""
+    goal_bias: float = 0.1
+    """probability that a localTrajectory sample is the plan's next region instead of a
+    uniform point of the sampling ball (the thesis samples uniformly: 0)."""
+    trap_margin: float = 0.1
+    """[m] least distance from a local path's centre line to the boxes of trap regions (on top
+    of never entering one), room for the tracking error; 0 checks the region trace only."""
+    prediction_horizon: float = 1.0
+    """[s] a body seen with a velocity is predicted at constant velocity this long, then held."""
+    prediction_growth: float = 0.1
+    """[m/s] rate at which a predicted body's uncertainty radius grows over the horizon."""
+    conflict_hysteresis: float = 0.05
+    """[m] a conflict ends only when the body is farther than R plus this (no recount from
+    sensor noise at the boundary)."""
+    progress_distance: float = 0.1
+    """[m] a decrease of the distance to the current goal by more than this is progress."""
+    shortcut: bool = True
+    """straighten the found local path (same checks, same node times)."""
 
 
 @dataclass(frozen=True)
@@ -317,11 +334,11 @@ class Scenario:
     def propositions(self) -> tuple[str, ...]:
         """Every atomic proposition a task may use: region names, declared labels and the
         load states of the action model."""
-        props = list(self.workspace.regions)
+        props = dict.fromkeys(self.workspace.regions)
         for labels in self.workspace.labels.values():
-            props += [p for p in labels if p not in props]
+            props.update(dict.fromkeys(labels))
         if self.actions is not None:
-            props += [s for s in self.actions.states if s not in props]
+            props.update(dict.fromkeys(self.actions.states))
         return tuple(props)
 
     def body_ids(self) -> tuple[str, ...]:
@@ -781,6 +798,13 @@ def parse_scenario(
             "neighbour_timeout": lambda n: n.positive(),
             "retry_interval": lambda n: n.positive(),
             "deadlock_time": lambda n: n.positive(),
+            "goal_bias": lambda n: n.number(0.0, 1.0),
+            "trap_margin": lambda n: n.number(0.0, 1.0),
+            "prediction_horizon": lambda n: n.number(0.0, 60.0),
+            "prediction_growth": lambda n: n.number(0.0, 10.0),
+            "conflict_hysteresis": lambda n: n.number(0.0, 10.0),
+            "progress_distance": lambda n: n.positive(100.0),
+            "shortcut": lambda n: n.boolean(),
         },
     )
     safety = _dataclass_section(

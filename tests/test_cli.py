@@ -64,3 +64,17 @@ def test_validate_error_is_one_line(tmp_path) -> None:
 def test_debug_shows_the_traceback(tmp_path) -> None:
     result = run("--debug", "validate", str(tmp_path / "missing.yaml"))
     assert result.returncode == 1 and "Traceback" in result.stderr
+
+
+def test_validate_checks_tasks_and_names_the_field(tmp_path) -> None:
+    bad = tmp_path / "task.yaml"
+    bad.write_text(
+        "name: x\nworkspace: {rows: 5, cols: 6}\nrobots:\n"
+        "  - {id: a, start: R1, task: '[]<> R8'}\n  - {id: b, start: R2, task: '[]<> R99'}\n"
+    )
+    result = run("validate", str(bad))
+    assert result.returncode == 1
+    assert result.stderr.strip() == (
+        f"ltl-fleet validate: error: {bad}: robots[1].task: task '[]<> R99': "
+        "unknown proposition 'R99' (known: regions R1..R30)"
+    )
