@@ -25,8 +25,9 @@ from typing import Any
 
 from agents.control import Body, BodyTwist, NavigationMpc, SafetyFilter
 from agents.executive import Executive
-from agents.planning.errors import UnsatisfiableError
+from agents.planning.errors import PlanningError, UnsatisfiableError
 from agents.planning.planner import RobotPlanner
+from agents.planning.tracking import Belief
 from hil.mixing import MixedInitiative
 from protocol.messages import RobotState
 from protocol.scenario import Scenario
@@ -288,6 +289,41 @@ class AgentCore:
             "replans": ex.replans,
             "cost": ex.plan.cost.total,
         }
+
+    def snapshot(self, t: float) -> dict[str, Any]:
+        """What a restarted agent needs to resume its task where it was (JSON-able)."""
+        b = self.executive.belief
+        return {
+            "robot": self.id,
+            "task": self.spec.task,
+            "t": t,
+            "belief": {"region": b.region, "load": b.load, "states": sorted(b.states)},
+            "suffix_cycles": self.executive.suffix_cycles,
+        }
+
+    def restore(self, snapshot: Mapping[str, Any]) -> bool:
+        """Resume from `snapshot` (of the same robot and task). False when it does not fit
+        this robot's automaton or no plan exists from it; then the core keeps its start."""
+        try:
+            b = snapshot["belief"]
+            states = frozenset(int(s) for s in b["states"])
+            region, load = str(b["region"]), b["load"]
+            cycles = int(snapshot["suffix_cycles"])
+        except (KeyError, TypeError, ValueError):
+            return False
+        if snapshot.get("robot") != self.id or snapshot.get("task") != self.spec.task:
+            return False
+        if region not in self.ws or not states or max(states) >= self.planner.nba.num_states:
+            return False
+        previous = (self.executive.belief, self.executive.suffix_cycles)
+        try:
+            self.executive.restore(Belief(region, load, states), cycles)
+        except (UnsatisfiableError, PlanningError):
+            self.executive.belief, self.executive.suffix_cycles = previous
+            return False
+        self.region = region
+        self._emit("task", resumed=region, buchi=tuple(sorted(states)), suffix_cycles=cycles)
+        return True
 
     def replan_now(self) -> bool:
         """Re-plan from the current belief; False (and a fault event) when none exists."""

@@ -97,7 +97,16 @@ class Executive:
         try:
             self.belief = self.planner.advance(self.belief, region, load)
         except TrackingError:
-            return Observed(entered=True, on_plan=False, violated=False, untrackable=True)
+            # A jump the tracker cannot read (a mocap dropout across regions, a restart in
+            # another region): re-seat the belief at the region seen, keeping the Büchi
+            # states that can hold there, and re-plan from it.
+            states = self.planner.states_at(region, self.belief.states, load)
+            self.belief = Belief(region, self.belief.load if load is None else load, states)
+            if not self.belief.violated:
+                self.replan()
+            return Observed(
+                entered=True, on_plan=False, violated=self.belief.violated, untrackable=True
+            )
         if self.belief.violated:
             return Observed(entered=True, on_plan=False, violated=True)
         on_plan = region == self.goal
@@ -131,6 +140,13 @@ class Executive:
         self.replans += 1
         self.revision += 1
         return self.plan
+
+    def restore(self, belief: Belief, suffix_cycles: int) -> None:
+        """Resume from a belief saved before a restart (and the cycles done so far), then
+        re-plan from it. `UnsatisfiableError` when no plan exists from there."""
+        self.belief = belief
+        self.suffix_cycles = suffix_cycles
+        self.replan()
 
     def can_plan(self) -> bool:
         """Whether a plan exists from the current belief."""

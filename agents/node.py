@@ -27,6 +27,7 @@ import numpy as np
 
 from agents.core import AgentCore, Observation, TickOutput
 from agents.observer import ObservationBuilder, tick_messages
+from agents.state_store import StateStore
 from protocol import keys
 from protocol.bus import (
     add_bus_arguments,
@@ -53,6 +54,9 @@ from protocol.scenario import Scenario, load_scenario
 
 log = logging.getLogger("ltl-fleet.agent")
 
+STATE_MAX_AGE = 3600.0
+"""[s] a saved task state older than this (clock time) belongs to another run."""
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", required=True, help="scenario file or shipped name")
@@ -62,6 +66,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         choices=("sim", "wall"),
         default="sim",
         help="time base: the simulator's <ns>/clock (default) or the wall clock (lab)",
+    )
+    parser.add_argument(
+        "--state-dir",
+        metavar="DIR",
+        default=None,
+        help="keep the tracked task state here, so a restarted agent resumes its task "
+        "(default: none, a restart starts the task afresh)",
     )
     parser.add_argument(
         "--start-timeout",
@@ -168,7 +179,8 @@ class AgentNode:
             self.inputs.estop = msg.engaged
 
     def _on_clock(self, key: str, msg: Clock) -> None:
-        self.clock.feed(msg.t, msg.speed)
+        if not self.clock.feed(msg.t, msg.speed):
+            self._reject(key, f"clock {msg.t:.3f} is not a continuation of {self.clock.now():.3f}")
 
     def _on_alive(self, role: str, ident: str, alive: bool) -> None:
         with self._lock:
@@ -206,8 +218,33 @@ class AgentNode:
         twist = Twist(self.clock.now(), self.seq, self.id, 0.0, 0.0, 0.0, "stop")
         publish(self._pubs[keys.cmd_vel(self.ns, self.id)], twist)
 
-    def run(self, stop: threading.Event) -> None:
+    def resume(self, store: StateStore) -> None:
+        """Resume the task from the store's snapshot if it belongs to this run: saved at a
+        clock time not after now (a new simulation restarts its clock at 0) and less than
+        `STATE_MAX_AGE` ago."""
+        snapshot = store.load()
+        now = self.clock.now()
+        if snapshot is None:
+            return
+        t = snapshot.get("t")
+        if not isinstance(t, (int, float)) or t > now + 1.0 or now - t > STATE_MAX_AGE:
+            log.info("%s: ignoring %s from another run", self.id, store.path)
+            return
+        if self.core.restore(snapshot):
+            b = self.core.executive.belief
+            log.warning(
+                "%s: resumed the task at %s with Büchi states %s (%d suffix cycles done)",
+                self.id,
+                b.region,
+                sorted(b.states),
+                self.core.executive.suffix_cycles,
+            )
+        else:
+            log.warning("%s: %s does not fit this task; starting afresh", self.id, store.path)
+
+    def run(self, stop: threading.Event, store: StateStore | None = None) -> None:
         period = 1.0 / self.scenario.control.rate
+        saved = None
         next_tick = self.clock.now()
         next_report = next_tick + 1.0
         pose_period = 1.0 / self.scenario.sim.rate
@@ -228,6 +265,12 @@ class AgentNode:
                 next_tick += period
                 continue
             self.publish(now, out, obs.pose)
+            if store is not None:
+                ex = self.core.executive
+                key = (ex.belief, ex.suffix_cycles)
+                if key != saved:
+                    store.save(self.core.snapshot(now))
+                    saved = key
             t1 = time.perf_counter()
             self.tick_ms.append((t1 - t0) * 1e3)
             if arrival is not None and obs.pose is not None:
@@ -286,10 +329,14 @@ def main(args: argparse.Namespace) -> int:
                 args.start_timeout,
             )
             return 1
+        store = None
+        if args.state_dir is not None:
+            store = StateStore(args.state_dir, scenario.name, args.robot)
+            node.resume(store)
         # The planner's and solvers' objects live for the whole run: move them out of the
         # collector's way so its pauses stay short during ticks.
         gc.freeze()
-        node.run(stop)
+        node.run(stop, store)
         log.info("%s stopping: %s", args.robot, node.timing())
     finally:
         if node is not None:

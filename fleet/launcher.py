@@ -155,7 +155,8 @@ def run_distributed(
         children.start("recorder", [*cli, "record", "--scenario", s, "-o", str(recording), *bus])
         children.wait_ready("recorder", "recording", 30.0)
         for robot in scenario.robots:
-            children.start(robot.id, [*cli, "agent", "--scenario", s, "--robot", robot.id, *bus])
+            agent = [*cli, "agent", "--scenario", s, "--robot", robot.id, *bus]
+            children.start(robot.id, [*agent, "--state-dir", str(out / "state")])
         for op in scenario.teleop:  # scripted operators (thesis experiment 3)
             children.start(
                 f"joystick-{op.robot}",

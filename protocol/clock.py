@@ -3,7 +3,8 @@
 `WallClock` reads the host's clock (UNIX time, s; on hardware the hosts are NTP-synced).
 `SimClock` follows the simulator's ``<ns>/clock`` messages and extrapolates between them at
 the announced speed, never running more than ``max_lead`` [s of sim time] ahead of the last
-message (so a paused or dead simulator freezes time instead of letting it run away).
+message (so a paused or dead simulator freezes time instead of letting it run away); it
+refuses messages that go backwards or jump further ahead than the simulator could have run.
 `ManualClock` is set by hand (tests, lockstep runner).
 
 All three offer ``now()`` and ``sleep_until(t, stop)``; a node's loop is written once:
@@ -55,8 +56,9 @@ class WallClock:
 class SimClock:
     """Simulated time fed by `feed` (from ``<ns>/clock`` messages)."""
 
-    def __init__(self, max_lead: float = 0.05) -> None:
+    def __init__(self, max_lead: float = 0.05, max_jump: float = 1.0) -> None:
         self.max_lead = max_lead
+        self.max_jump = max_jump
         self._cond = threading.Condition()
         self._t = 0.0
         self._speed = 1.0
@@ -74,20 +76,27 @@ class SimClock:
         """Whether any clock message arrived yet."""
         return self._started
 
-    def feed(self, t: float, speed: float) -> None:
+    def feed(self, t: float, speed: float) -> bool:
         """Take a clock message: simulated time ``t`` [s] running at ``speed`` x real time.
-
-        Time never goes backwards: an older message than the last one is ignored.
+        Returns False (and ignores it) for a message that cannot be the simulator's: older
+        than the last one (time never goes backwards), or further ahead than the simulator
+        could have advanced since the last one (``speed`` x the wall time elapsed, plus
+        ``max_jump``), which guards against a forged or corrupted clock.
         """
         with self._cond:
             if t < self._t:
-                return
+                return False
+            if self._started:
+                elapsed = time.monotonic() - self._mono
+                if t - self._t > max(speed, self._speed) * elapsed * 1.5 + self.max_jump:
+                    return False
             self._t = t
             self._speed = speed
             self._mono = time.monotonic()
             self._last_feed_wall = self._mono
             self._started = True
             self._cond.notify_all()
+            return True
 
     def seconds_since_feed(self) -> float:
         """Wall-clock seconds since the last clock message (inf before the first)."""

@@ -270,6 +270,9 @@ class SimParams:
     dropout: float = 0.0
     """probability that a published pose is untracked."""
     seed: int = 0
+    outages: tuple[tuple[str, float, float], ...] = ()
+    """scripted mocap outages ``(body, start [s], duration [s])``: the body is reported
+    untracked meanwhile (the YAML form is a list of ``{body, start, duration}``)."""
 
 
 @dataclass(frozen=True)
@@ -657,6 +660,15 @@ def _read_human(node: _Node, ws: Workspace) -> HumanSpec:
     return HumanSpec(hid, radius, random_walk=walk)
 
 
+def _read_outages(node: _Node) -> tuple[tuple[str, float, float], ...]:
+    out = []
+    for item in node.items():
+        item.mapping(("body", "start", "duration"))
+        body = item.get("body").ident("body id")
+        out.append((body, item.get("start").number(0.0), item.get("duration").positive()))
+    return tuple(out)
+
+
 _TOP_LEVEL = (
     "name",
     "namespace",
@@ -826,6 +838,7 @@ def parse_scenario(
             "pose_noise": lambda n: n.number(0.0, 1.0),
             "dropout": lambda n: n.number(0.0, 1.0),
             "seed": lambda n: n.integer(0),
+            "outages": _read_outages,
         },
     )
     hil = _dataclass_section(
@@ -857,6 +870,14 @@ def parse_scenario(
             raise tn.get("script").error(f"no such teleop script file: {script}")
         teleop.append(TeleopSpec(rnode.value, script))
 
+    bodies = {r.id for r in robots} | {h.id for h in humans}
+    for i, (body, _, _) in enumerate(sim.outages):
+        if body not in bodies:
+            raise ScenarioError(
+                source,
+                f"sim.outages[{i}].body",
+                f"unknown body {body!r} (bodies: {', '.join(sorted(bodies))})",
+            )
     return Scenario(
         name=name,
         namespace=namespace,

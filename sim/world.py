@@ -107,6 +107,7 @@ class World:
             pose_noise=scenario.sim.pose_noise,
             dropout=scenario.sim.dropout,
             rng=rng,
+            outages=scenario.sim.outages,
         )
 
     # -- inputs ------------------------------------------------------------------------------

@@ -186,3 +186,35 @@ def test_tick_messages_follow_the_contract() -> None:
     assert (
         plan.prefix == ("R8",) and plan.suffix == ("R14", "R20", "R14", "R8") and plan.cost == 41.0
     )
+
+
+def test_snapshot_and_restore_resume_the_task() -> None:
+    """A restarted core resumes from the saved belief and cycle count, not the start."""
+    scenario = load_scenario("exp1_local")
+    world, cores, _ = closed_loop(scenario, 25.0)
+    a = cores["rosie0"]
+    snap = a.snapshot(world.t)
+    assert snap["suffix_cycles"] >= 1 and snap["belief"]["region"] == a.executive.belief.region
+    b = AgentCore(scenario, "rosie0")
+    assert b.executive.belief != a.executive.belief or b.executive.belief.region == "R7"
+    assert b.restore(snap)
+    assert b.executive.belief == a.executive.belief
+    assert b.executive.suffix_cycles == a.executive.suffix_cycles
+    assert b.executive.plan.start == a.executive.belief.region
+    # A snapshot of another robot or task is refused and changes nothing.
+    assert not AgentCore(scenario, "rosie1").restore(snap)
+    bad = dict(snap, belief={"region": "R8", "load": None, "states": [99]})
+    c = AgentCore(scenario, "rosie0")
+    assert not c.restore(bad) and c.executive.belief.region == "R7"
+
+
+def test_state_store_is_atomic_and_tolerates_garbage(tmp_path) -> None:
+    from agents.state_store import StateStore
+
+    store = StateStore(tmp_path / "state", "exp1-local", "rosie0")
+    assert store.load() is None
+    store.save({"t": 1.0})
+    assert store.load() == {"t": 1.0}
+    assert [p.name for p in (tmp_path / "state").iterdir()] == [store.path.name]
+    store.path.write_text("{not json")
+    assert store.load() is None

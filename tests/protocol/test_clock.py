@@ -30,7 +30,7 @@ def test_sim_clock_follows_feed_and_never_runs_away() -> None:
 
 
 def test_sim_clock_sleep_wakes_on_feed() -> None:
-    clock = SimClock()
+    clock = SimClock(max_jump=10.0)
     clock.feed(1.0, speed=1.0)
     woke = threading.Event()
 
@@ -61,3 +61,21 @@ def test_manual_clock() -> None:
     assert clock.sleep_until(3.5) and clock.now() == 3.5
     clock.set(4.0)
     assert clock.now() == 4.0
+
+
+def test_sim_clock_refuses_forged_jumps() -> None:
+    clock = SimClock(max_jump=1.0)
+    assert clock.feed(10.0, speed=1.0)
+    assert not clock.feed(5000.0, speed=1.0)  # far beyond what the sim could have run
+    assert clock.now() < 11.0
+    assert not clock.feed(9.0, speed=1.0)  # backwards
+    time.sleep(0.2)
+    assert clock.feed(10.2, speed=1.0)  # what a real simulator does
+
+
+def test_sim_clock_accepts_the_jump_after_a_freeze() -> None:
+    """A process stopped (SIGSTOP) for a while sees the sim clock far ahead: legitimate."""
+    clock = SimClock(max_jump=0.5)
+    clock.feed(1.0, speed=4.0)
+    time.sleep(0.5)  # 2 s of sim time at x4
+    assert clock.feed(3.0, speed=4.0)
