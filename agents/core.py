@@ -23,7 +23,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from agents.control import Body, BodyTwist, NavigationMpc, SafetyFilter
+from agents.control import Body, BodyTwist, FilterStatus, NavigationMpc, SafetyFilter
+from agents.control.static_obstacles import static_bodies
+from agents.coordination import Coordination
 from agents.executive import Executive
 from agents.planning.errors import PlanningError, UnsatisfiableError
 from agents.planning.planner import RobotPlanner
@@ -118,6 +120,7 @@ class AgentCore:
         self.nav = NavigationMpc(self.params, scenario.control)
         self.shield = SafetyFilter(self.params, scenario.safety, self.dt)
         self.mixer = MixedInitiative.from_scenario(scenario, robot_id)
+        self.coord = Coordination(scenario, robot_id, self.executive, self._emit, timer)
         self.mode = "idle"
         self.region = self.spec.start
         self._nav_key: tuple[str, str] | None = None
@@ -189,8 +192,13 @@ class AgentCore:
         if self.executive.belief.violated:
             return self._stop("fault", region, reason="task violated")
         self._advance_steps(obs.t, x, y)
-        cmd, source, trajectory = self._navigate(obs.t, obs.pose)
-        mode = "navigate"
+        bodies = self.bodies_in_range(obs.pose, obs.others)
+        decision = self.coord.step(obs, bodies)
+        if decision.command is None:
+            cmd, source, trajectory = self._navigate(obs.t, obs.pose, decision.goal)
+        else:
+            cmd, source, trajectory = decision.command, "auto", decision.trajectory
+        mode = decision.mode
         if obs.teleop is not None:
             cmd, source = self._mix(obs, cmd)
             mode = "teleop"
@@ -199,9 +207,24 @@ class AgentCore:
             self.replan_now()  # the human let go: re-plan from where the robot is (issue 7)
         # Every command passes the hard filter, whoever produced it: it saturates to the
         # input box and keeps the safe distance to every body in range.
-        cmd = self.shield.solve(obs.pose, cmd, self.bodies_in_range(obs.pose, obs.others)).command
+        cmd = self._filter(obs.pose, cmd, bodies)
         self._set_mode(mode)
         return self._output(cmd, source, region, trajectory)
+
+    def _filter(
+        self, pose: tuple[float, float, float], cmd: BodyTwist, bodies: list[Body]
+    ) -> BodyTwist:
+        """The hard safety filter against the bodies in range, the walls and blocked regions
+        (hard) and the trap regions of the current belief (soft: dropped when keeping them
+        would leave no safe command, since no collision is traded for a task)."""
+        hard, soft = static_bodies(
+            self.ws, pose[0], pose[1], self.params.sensing_radius, self.params.footprint,
+            self.planner.trap_regions(self.executive.belief),
+        )  # fmt: skip
+        res = self.shield.solve(pose, cmd, [*bodies, *hard, *soft])
+        if res.status is FilterStatus.BRAKE and soft:
+            res = self.shield.solve(pose, cmd, [*bodies, *hard])
+        return res.command
 
     def _mix(self, obs: Observation, u_r: BodyTwist) -> tuple[BodyTwist, str]:
         """Thesis 5.3: u = u_r + kappa u_h, kappa from the distances to every body and to
@@ -226,7 +249,7 @@ class AgentCore:
                 on_plan=seen.on_plan,
                 suffix_cycles=self.executive.suffix_cycles,
             )
-            if not seen.on_plan:
+            if not seen.on_plan and not self.coord.following:  # along a local path: expected
                 self._emit(
                     "replan",
                     reason="left the plan",
@@ -261,13 +284,16 @@ class AgentCore:
             )
 
     def _navigate(
-        self, t: float, pose: tuple[float, float, float]
+        self, t: float, pose: tuple[float, float, float], detour: str | None = None
     ) -> tuple[BodyTwist, str, tuple[tuple[float, float, float], ...]]:
         ex = self.executive
         if ex.revision != self._step_revision:
             self._step_revision = ex.revision
             self._step_start = self.region
-        goal = ex.goal
+        if detour is not None:  # a coordination detour, region by region
+            self._step_revision = -1
+            self._step_start = self.region
+        goal = ex.goal if detour is None else detour
         start = self._step_start if self.ws.adjacent(self._step_start, goal) else self.region
         key = (start, goal)
         if key != self._nav_key:

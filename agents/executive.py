@@ -10,6 +10,7 @@ measured with an injected ``timer`` (a measurement only, never an input to a dec
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -52,6 +53,11 @@ class Executive:
         self._index = 0
         self._in_suffix = not self.plan.prefix
         self.suffix_cycles = 0
+        self.progress = 0
+        """counts genuine progress toward acceptance: entering a region whose potential V
+        (Def. 3.2.5, the distance to a self-reachable accepting state) is below every value
+        since the last accepting visit; going back and forth is not progress"""
+        self._best_potential = math.inf
         self.replans = 0
         self.revision = 0
         """incremented whenever the plan or the current step changes"""
@@ -109,10 +115,19 @@ class Executive:
             )
         if self.belief.violated:
             return Observed(entered=True, on_plan=False, violated=True)
+        self._track_progress()
         on_plan = region == self.goal
         if not on_plan:
             self.replan()
         return Observed(entered=True, on_plan=on_plan, violated=False)
+
+    def _track_progress(self) -> None:
+        v = self.planner.potential(self.belief.region, self.belief.states, self.belief.load)
+        if v < self._best_potential - 1e-9:
+            self.progress += 1
+            self._best_potential = v
+        if v <= 1e-9:  # an accepting visit: the next cycle starts afresh
+            self._best_potential = math.inf
 
     def complete_step(self) -> None:
         """The current step is done (the robot reached its region's centre, or performed its

@@ -58,7 +58,7 @@ TWIST_SOURCES = ("auto", "human", "mixed", "stop")
 """Who produced a velocity command: the autonomous controller, the human alone, the
 mixed-initiative blend, or a stop (watchdog, e-stop, stale pose, shutdown)."""
 
-MODES = ("idle", "navigate", "wait", "replan", "local", "teleop", "stop", "fault", "done")
+MODES = ("idle", "navigate", "wait", "replan", "local", "yield", "teleop", "stop", "fault", "done")
 """Agent modes broadcast in `RobotState.mode`."""
 
 EVENT_KINDS = (

@@ -91,7 +91,11 @@ class Body:
     """Another body as the filter (and the local MPC) sees it: centre ``(x, y)`` [m] in the
     world frame, ``radius`` [m], ``velocity`` estimate ``(vx, vy)`` [m/s] in the world frame
     when known (used by the local MPC's prediction; the filter assumes the worst case),
-    ``max_speed`` [m/s] (None: `SafetyParams.human_speed` or ``other_speed``)."""
+    ``max_speed`` [m/s] (None: `SafetyParams.human_speed` or ``other_speed``);
+    ``clearance`` [m] the centre distance to keep from it (None:
+    ``max(safe_distance, radius + body radius)``). A static obstacle (a wall, a blocked or a
+    forbidden region) is its nearest point with ``radius = 0``, ``max_speed = 0`` and its own
+    clearance: the distance to a convex set is convex too, so the barrier argument holds."""
 
     x: float
     y: float
@@ -100,6 +104,7 @@ class Body:
     max_speed: float | None = None
     is_human: bool = False
     id: str = ""
+    clearance: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,7 +238,11 @@ class SafetyFilter:
                 nx, ny = dx / d, dy / d
             else:  # on top of us: retreat backwards along our heading
                 nx, ny = -c, -s
-            d_safe = max(self.robot.safe_distance, self.robot.radius + body.radius)
+            d_safe = (
+                body.clearance
+                if body.clearance is not None
+                else max(self.robot.safe_distance, self.robot.radius + body.radius)
+            )
             h = d - d_safe
             b = self.closing_speed(body) + self.turn_margin - alpha * h
             rows.append((nx * c + ny * s, -nx * s + ny * c, b, h))

@@ -1,0 +1,456 @@
+"""Online re-planning on conflicts (thesis chapter 5), one robot's side: who waits for whom,
+when localTrajectory (Algorithm 2) runs, how its path is tracked, and deadlock resolution.
+
+Pure: driven by `agents.core.AgentCore` once per tick with the observation and the
+robot's executive; it decides a command or leaves the tick to the navigation MPC.
+
+* A **conflict** is another body within the sensing radius R (`agents.replan.conflict`);
+  each onset is counted and published (thesis 6: "conflicts are detected 4 times").
+* **Priority mode** (5.1): on an onset, a robot with a higher-priority robot in range waits
+  (at most ``replan.wait_timeout``) for that robot's broadcast, then runs localTrajectory
+  with the neighbours' committed trajectories (timed points) as obstacles, people and
+  robots whose broadcasts stopped as bodies seen by mocap; the highest-priority robot in
+  range moves freely (its safety filter still on). Lower-priority robots give way to it and
+  are no obstacles of its local plan. The path is tracked point to point (the thesis uses a
+  PID; here the next point of the path is reached by feed-forward plus full correction) and
+  broadcast as the committed trajectory.
+* **Communication-free mode** (5.2): every robot runs localTrajectory on an onset with every
+  body in range as an obstacle (mocap only), and tracks the path's points with the local
+  MPC (Eq. 5.1: obstacle and trap-state terms).
+* After a path the task is re-planned from where it ended (the executive's belief followed
+  the regions actually entered). No path within ``N_max`` samples: stop, wait
+  ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
+* **Deadlocks**: no progress along the plan for ``replan.deadlock_time`` while in conflict;
+  the robot that yields (lower priority; a tie is broken by id; people never yield) backs
+  off along a checked path, the other holds its course.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agents.control import Body, BodyTwist, LocalMpc
+from agents.control.kinematics import world_to_body_command
+from agents.planning.errors import UnsatisfiableError
+from agents.replan import (
+    ConflictMonitor,
+    DeadlockDetector,
+    LocalPath,
+    LocalTrajectory,
+    backoff_target,
+    body_obstacle,
+    yields,
+)
+from protocol.scenario import Scenario
+
+if TYPE_CHECKING:
+    from agents.core import Observation, Other
+    from agents.executive import Executive
+
+__all__ = [
+    "CONFLICT_GAP",
+    "REFUGE_DEPTH",
+    "REFUGE_HOLD",
+    "REFUGE_TIMEOUT",
+    "REFUGE_TOWARD",
+    "Coordination",
+    "Decision",
+]
+
+_ZERO = BodyTwist(0.0, 0.0, 0.0)
+
+CONFLICT_GAP = 8.0
+"""[s] conflicts closer in time than this are one episode for deadlock detection."""
+REFUGE_TOWARD = 0.3
+"""[m] regions on the way to a refuge are at most this much closer to the blocker."""
+REFUGE_DEPTH = 4
+"""regions searched around the robot for a refuge."""
+REFUGE_HOLD = 2.0
+"""[s] the blocker must be out of range this long before the robot leaves its refuge."""
+REFUGE_TIMEOUT = 30.0
+"""[s] the longest a robot waits in its refuge for the blocker to pass."""
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The coordination's say in a tick: ``command`` None leaves it to the navigation MPC
+    (toward ``goal`` when given, else the plan's step); otherwise the body twist [m/s,
+    rad/s] (before the safety filter), the mode, and the committed trajectory to broadcast."""
+
+    command: BodyTwist | None
+    mode: str
+    trajectory: tuple[tuple[float, float, float], ...] = ()
+    goal: str | None = None
+    """with ``command`` None: navigate to this region instead of the plan's (a detour)."""
+
+
+_NAVIGATE = Decision(None, "navigate")
+
+
+class Coordination:
+    """Conflict handling of one robot (see the module docstring)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        robot_id: str,
+        executive: Executive,
+        emit: Callable[..., None],
+        timer: Callable[[], float],
+    ) -> None:
+        self.scenario = scenario
+        self.id = robot_id
+        self.spec = scenario.robot(robot_id)
+        self.params = self.spec.params
+        self.ex = executive
+        self.planner = executive.planner
+        self.ws = scenario.workspace
+        self.emit = emit
+        self.timer = timer
+        self.priority_mode = scenario.coordination == "priority"
+        self.dt = 1.0 / scenario.control.rate
+        rp = scenario.replan
+        self.rp = rp
+        self.conflicts = ConflictMonitor(self.params.sensing_radius, rp.conflict_hysteresis)
+        self.deadlock = DeadlockDetector(rp.deadlock_time, rp.progress_distance)
+        tracker = "navigation" if self.priority_mode else "local_mpc"
+        self.local = LocalTrajectory.from_scenario(
+            scenario, robot_id, self.planner, tracker=tracker
+        )
+        self.local_mpc = (
+            None
+            if self.priority_mode
+            else LocalMpc(self.params, scenario.control, scenario.local_mpc, bounds=self.ws.bounds)
+        )
+        index = [r.id for r in scenario.robots].index(robot_id)
+        self.rng = np.random.default_rng([scenario.sim.seed, index])
+        self.priorities = {r.id: r.priority for r in scenario.robots}
+        self.path: LocalPath | None = None
+        self.last_path: LocalPath | None = None
+        self._path_kind = ""
+        self._retry_at: float | None = None
+        self._waiting_since: float | None = None
+        self._pending = False
+        self._last_conflict = -math.inf
+        self._refuge: list[str] = []
+        self._refuge_blocker = ""
+        self._clear_since: float | None = None
+        self._deadlocks_with: dict[str, int] = {}
+        self._deadlock_pending = False
+        self._yield_from = (0.0, 0.0, 1.0, 0.0, 0.0)
+
+    # -- the tick ----------------------------------------------------------------------------
+
+    @property
+    def following(self) -> bool:
+        """Whether a local path (or a back-off) is being tracked: region entries along it
+        are expected, not deviations."""
+        return self.path is not None
+
+    def step(self, obs: Observation, bodies: list[Body]) -> Decision:
+        """One tick: conflict bookkeeping, then a decision. ``bodies`` are the bodies in
+        range as the safety filter and the local MPC take them."""
+        pose = obs.pose
+        t = obs.t
+        up = self.conflicts.update(t, (pose[0], pose[1]), obs.others)
+        for body in up.onsets:
+            self.emit("conflict", other=body, count=up.count)
+        for body in up.ended:
+            self.emit("conflict_end", other=body)
+        others = {o.id: o for o in obs.others}
+        active = [others[i] for i in sorted(up.active) if i in others]  # sorted: deterministic
+        if up.onsets:
+            self._pending = True  # a new body in range: localTrajectory (5.1, 5.2)
+
+        if active:
+            self._last_conflict = t
+        if self._refuge:
+            return self._yield(obs, active, t)
+        # Progress is getting closer to acceptance (`Executive.progress`: re-plans and
+        # back-and-forth are not progress);
+        # a conflict that comes and goes within CONFLICT_GAP counts as one.
+        contested = t - self._last_conflict <= CONFLICT_GAP and not self.ex.holding
+        dl = self.deadlock.update(t, self.ex.progress, 0.0, contested)
+        if dl.onset:
+            self._deadlock_pending = True
+        elif not dl.deadlocked:
+            self._deadlock_pending = False
+        near = active or self._nearby(obs)
+        if self._deadlock_pending and near:  # resolved with the blocker in view
+            self._deadlock_pending = False
+            decision = self._on_deadlock(obs, near, t)
+            if decision is not None:
+                return decision
+        if self.path is not None:
+            if self._pending and self._path_kind == "local":
+                self.path = None  # re-plan around the newcomer
+            elif t >= self.path.t0 + self.path.duration - 1e-9:
+                self._finish_path()
+            else:
+                return self._track(obs, bodies)
+        if not active:
+            self._pending = False
+            self._waiting_since = None
+            self._retry_at = None
+            return _NAVIGATE
+        if self._retry_at is not None:
+            if t < self._retry_at:
+                return Decision(_ZERO, "replan")
+            self._retry_at = None
+            self._pending = True
+        if not self._pending:
+            return _NAVIGATE
+        return self._replan(obs, active, bodies)
+
+    # -- decisions ---------------------------------------------------------------------------
+
+    def _obstacles(self, obs: Observation, active: list[Other]) -> list | None:
+        """The obstacles of localTrajectory, or None while waiting for a broadcast."""
+        mine = self.spec.priority
+        if not self.priority_mode:
+            return [body_obstacle(o, self.params, self.scenario.safety, self.rp) for o in active]
+        higher = [o for o in active if o.id in self.priorities and self.priorities[o.id] < mine]
+        missing = [o.id for o in higher if o.id not in obs.neighbours]
+        if missing:
+            if self._waiting_since is None:
+                self._waiting_since = obs.t
+            if obs.t - self._waiting_since < self.rp.wait_timeout:
+                return None  # wait for the higher-priority robots' broadcasts (5.1)
+        self._waiting_since = None
+        out = []
+        for o in active:
+            if o.id in self.priorities and self.priorities[o.id] > mine and o.id in obs.neighbours:
+                continue  # a cooperating lower-priority robot gives way to us
+            state = obs.neighbours.get(o.id)
+            trajectory = (
+                state.trajectory
+                if (state is not None and o.id in self.priorities and self.priorities[o.id] < mine)
+                else ()
+            )
+            out.append(
+                body_obstacle(o, self.params, self.scenario.safety, self.rp, trajectory=trajectory)
+            )
+        return out
+
+    def _replan(self, obs: Observation, active: list[Other], bodies: list[Body]) -> Decision:
+        mine = self.spec.priority
+        if self.priority_mode and not any(
+            o.is_human
+            or o.id not in self.priorities
+            or self.priorities[o.id] < mine
+            or o.id not in obs.neighbours  # uncooperative: an obstacle for everyone
+            for o in active
+        ):
+            self._pending = False
+            return _NAVIGATE  # the highest-priority robot in range moves freely (5.1)
+        obstacles = self._obstacles(obs, active)
+        if obstacles is None:
+            return Decision(_ZERO, "wait")
+        self._pending = False
+        t0 = self.timer()
+        res = self.local.solve(
+            obs.pose,
+            self.ex.belief,
+            obstacles,
+            rng=self.rng,
+            t=obs.t,
+            goal=self.ws.center(self.ex.goal),
+        )
+        latency = (self.timer() - t0) * 1e3
+        if not res.ok:
+            self._retry_at = obs.t + self.rp.retry_interval
+            self.emit(
+                "replan_failed",
+                status=res.status.value,
+                samples=res.samples,
+                latency_ms=round(latency, 3),
+            )
+            return Decision(_ZERO, "replan")
+        # Re-plan the task from where the path ends (cached; the executive re-plans again
+        # from the belief it actually tracks when the path is done).
+        t1 = self.timer()
+        self.planner.plan(res.end_belief)
+        latency += (self.timer() - t1) * 1e3
+        self.emit(
+            "replan",
+            reason="conflict",
+            latency_ms=round(latency, 3),
+            samples=res.samples,
+            nodes=res.nodes,
+        )
+        self._start(res.path, "local")
+        return self._track(obs, bodies)
+
+    def _nearby(self, obs: Observation) -> list[Other]:
+        pose = obs.pose
+        reach = self.params.sensing_radius + 0.5
+        return [o for o in obs.others if math.hypot(o.x - pose[0], o.y - pose[1]) <= reach]
+
+    def _on_deadlock(self, obs: Observation, active: list[Other], t: float) -> Decision | None:
+        """A deadlock: the robot that yields (`yields`) moves out of the way into a side
+        region (a refuge) and holds there until the other has passed; the other holds its
+        course. Without a refuge it backs off along a checked path (`backoff_target`)."""
+        if not active:
+            return None
+        pose = obs.pose
+        other = min(active, key=lambda o: math.hypot(o.x - pose[0], o.y - pose[1]))
+        other_prio = (
+            None if other.is_human or other.id not in self.priorities else self.priorities[other.id]
+        )
+        # Who yields: the lower priority (a tie by id; always to a person). If that did not
+        # resolve it (the other was cornered: a second deadlock with the same body), the
+        # other robot yields too, so a dead end cannot block forever.
+        self._deadlocks_with[other.id] = self._deadlocks_with.get(other.id, 0) + 1
+        escalated = self._deadlocks_with[other.id] >= 2
+        if not (yields(self.spec.priority, self.id, other_prio, other.id) or escalated):
+            self.emit("deadlock", other=other.id, action="hold")
+            return None
+        self._deadlocks_with[other.id] = 0
+        refuge = self._find_refuge(obs, other)
+        if refuge:
+            self.emit("deadlock", other=other.id, action="yield", refuge=refuge[-1])
+            self._refuge = refuge
+            self._refuge_blocker = other.id
+            self._clear_since = None
+            self._yield_from = (pose[0], pose[1], other.x - pose[0], other.y - pose[1], t)
+            self.path = None
+            return self._yield(obs, active, t)
+        obstacles = [
+            body_obstacle(o, self.params, self.scenario.safety, self.rp)
+            for o in active
+            if o.id != other.id
+        ]
+        bt = backoff_target(
+            self.local,
+            pose,
+            self.ex.belief,
+            (other.x, other.y),
+            obstacles=obstacles,
+            path=self.last_path,
+            t=t,
+        )
+        self.emit(
+            "deadlock",
+            other=other.id,
+            action="back off" if bt.ok else "hold",
+            gain=round(bt.gain, 3),
+        )
+        if bt.ok and bt.path is not None:
+            self._start(bt.path, "backoff")
+        return None
+
+    def _find_refuge(self, obs: Observation, blocker: Other) -> list[str]:
+        """The shortest route of regions to a region out of the blocker's way: a region in
+        another row (when the blocker is mostly along x of us) or column (along y) than ours,
+        free of other bodies, reached without heading toward the blocker, and every region
+        on the way live for the task (Büchi states tracked along it, finite potential).
+        Empty when there is none within `REFUGE_DEPTH` steps."""
+        pose = obs.pose
+        here = self.ws.region_at(pose[0], pose[1])
+        if here is None:
+            return []
+        ux, uy = blocker.x - pose[0], blocker.y - pose[1]
+        gap = math.hypot(ux, uy) or 1.0
+        ux, uy = ux / gap, uy / gap
+        axis = 0 if abs(ux) >= abs(uy) else 1  # 0: the blocker is along x, so rows differ
+        row, col = self.ws.cell_of(here)
+        taken = {self.ws.region_at(o.x, o.y) for o in obs.others}
+        frontier = [(here, self.ex.belief, [])]
+        seen = {here}
+        for _ in range(REFUGE_DEPTH):
+            nxt = []
+            for region, belief, route in frontier:
+                for nb in self.ws.neighbours(region):
+                    if nb in seen or nb in taken:
+                        continue
+                    seen.add(nb)
+                    cx, cy = self.ws.center(nb)
+                    if (cx - pose[0]) * ux + (cy - pose[1]) * uy > REFUGE_TOWARD:
+                        continue  # that way lies the blocker
+                    after = self.planner.advance(belief, nb)
+                    if after.violated or not self.planner.is_live(nb, after):
+                        continue
+                    r, c = self.ws.cell_of(nb)
+                    if (r != row) if axis == 0 else (c != col):
+                        return [*route, nb]
+                    nxt.append((nb, after, [*route, nb]))
+            frontier = nxt
+        return []
+
+    def _blocker_passed(self, obs: Observation, active: list[Other], t: float) -> bool:
+        """The blocker is out of range and has gone past where we left the way (or far
+        away, or `REFUGE_TIMEOUT` s have passed: it did not want to pass after all)."""
+        if any(o.id == self._refuge_blocker for o in active):
+            return False
+        x0, y0, ux, uy, t0 = self._yield_from
+        if t - t0 >= REFUGE_TIMEOUT:
+            return True
+        blocker = next((o for o in obs.others if o.id == self._refuge_blocker), None)
+        if blocker is None:
+            return True
+        norm = math.hypot(ux, uy) or 1.0
+        along = ((blocker.x - x0) * ux + (blocker.y - y0) * uy) / norm
+        far = math.hypot(blocker.x - obs.pose[0], blocker.y - obs.pose[1]) > 3.0
+        return along < -0.5 or far
+
+    def _yield(self, obs: Observation, active: list[Other], t: float) -> Decision:
+        """Drive into the refuge region by region (the navigation MPC keeps the footprint
+        in each start+goal box), then hold until the blocker is out of range for
+        `REFUGE_HOLD` s; then re-plan the task from there."""
+        here = self.ws.region_at(obs.pose[0], obs.pose[1])
+        if self._refuge and here == self._refuge[0] and len(self._refuge) > 1:
+            self._refuge.pop(0)
+        if here == self._refuge[-1] and self._blocker_passed(obs, active, t):
+            if self._clear_since is None:
+                self._clear_since = t
+            if t - self._clear_since >= REFUGE_HOLD:
+                self._refuge = []
+                self._finish_path()
+                return _NAVIGATE
+        else:
+            self._clear_since = None
+        return Decision(None, "yield", goal=self._refuge[0])
+
+    def _start(self, path: LocalPath, kind: str) -> None:
+        self.path = path
+        self.last_path = path
+        self._path_kind = kind
+
+    def _finish_path(self) -> None:
+        self.path = None
+        try:
+            self.ex.replan()  # from xi_f: the belief the executive tracked along the path
+        except UnsatisfiableError as exc:  # never expected after a checked path
+            self.emit("replan_failed", status="unsatisfiable", reason=str(exc)[:200])
+
+    def _track(self, obs: Observation, bodies: list[Body]) -> Decision:
+        path = self.path
+        x, y, theta = obs.pose
+        trajectory = path.trajectory(self.dt)
+        if self.local_mpc is not None:
+            traps = [self.ws.box(r) for r in self.planner.trap_regions(self.ex.belief)]
+            res = self.local_mpc.solve(
+                obs.pose, path.waypoint(obs.t, 0.5)[:2], obstacles=bodies, traps=traps[:4], t=obs.t
+            )
+            return Decision(res.command, "local", trajectory)
+        # Point to point: reach the path's pose one period ahead (feed-forward + correction).
+        rx, ry, rth = path.pose_at(obs.t + self.dt)
+        vx_w, vy_w = (rx - x) / self.dt, (ry - y) / self.dt
+        w = max(-self.params.w_max, min(self.params.w_max, _angle(rth - theta) / self.dt))
+        cmd = world_to_body_command(theta, vx_w, vy_w, w, self.dt)
+        scale = max(abs(cmd.vx), abs(cmd.vy)) / self.params.v_max
+        if scale > 1.0:
+            cmd = BodyTwist(cmd.vx / scale, cmd.vy / scale, cmd.w)
+        return Decision(cmd, "local", trajectory)
+
+    def status(self) -> dict[str, Any]:
+        return {"conflicts": self.conflicts.count, "deadlocks": self.deadlock.count}
+
+
+def _angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,97 @@
+"""Conflicts, priority waits and deadlock resolution, in closed loop (lockstep world)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from agents.core import AgentCore, Observation, Other
+from fleet.lockstep import LockstepRun
+from protocol.messages import Event, Pose, RobotState
+from protocol.scenario import load_scenario
+
+
+def run(scenario, seconds: float):
+    lock = LockstepRun(scenario)
+    events: list[Event] = []
+    poses: dict[str, Pose] = {}
+    reached: dict[tuple[str, str], float] = {}
+
+    def sink(key, msg):
+        if isinstance(msg, Event):
+            events.append(msg)
+            if msg.kind == "task" and "entered" in msg.data:
+                reached.setdefault((msg.source, msg.data["entered"]), msg.t)
+        elif isinstance(msg, Pose):
+            poses[msg.body] = msg
+
+    collisions = 0
+    while lock.world.t < seconds:
+        lock.step(sink)
+    collisions = lock.world.stats.collisions
+    return lock, events, reached, collisions
+
+
+@pytest.mark.parametrize("mode", ["priority", "comm_free"])
+def test_head_on_swap_in_a_corridor_resolves_within_60_s(mode: str) -> None:
+    scenario = dataclasses.replace(load_scenario("corridor_swap"), coordination=mode)
+    lock, events, reached, collisions = run(scenario, 60.0)
+    assert collisions == 0
+    assert reached.get(("a", "R14"), 1e9) <= 60.0 and reached.get(("b", "R8"), 1e9) <= 60.0, reached
+    kinds = [(e.source, e.kind, e.data.get("action")) for e in events]
+    assert any(k[1] == "deadlock" for k in kinds)
+    assert any(k[1] == "deadlock" and k[2] == "yield" for k in kinds)  # into the bay
+    assert lock.world.stats.min_robot_robot >= scenario.robots[0].params.safe_distance
+
+
+def test_conflicts_are_counted_once_per_onset() -> None:
+    scenario = load_scenario("corridor_swap")
+    core = AgentCore(scenario, "b")
+    onsets = 0
+    for i, x in enumerate([3.0, 2.0, 1.5, 1.4, 1.35, 3.0, 1.4]):
+        out = core.step(
+            Observation(0.1 * i, (2.2, 0.0, 0.0), (Other("a", 2.2 - (3.0 - x) - 0.5, 0.0),))
+        )
+        onsets += sum(e.kind == "conflict" for e in out.events)
+    assert core.coord.conflicts.count == onsets == 2
+
+
+def test_lower_priority_robot_waits_for_the_broadcast_then_plans_around_it() -> None:
+    scenario = load_scenario("corridor_swap")
+    core = AgentCore(scenario, "b", timer=lambda: 0.0)
+    a = Other("a", 0.81, 0.0)  # 0.79 m: in range, beyond where the filter acts
+    out = core.step(Observation(0.0, (1.6, 0.0, 0.0), (a,)))
+    assert out.mode == "wait" and (out.vx, out.vy) == (0.0, 0.0)  # a has not broadcast yet
+    state = RobotState(
+        0.1, 1, "a", 0.9, 0.0, 0.0, "R11", "navigate", 0, ((0.1, 0.9, 0.0), (1.0, 0.95, 0.0))
+    )
+    out = core.step(Observation(0.1, (1.6, 0.0, 0.0), (a,), {"a": state}))
+    assert out.mode == "local" and out.trajectory  # planned around a's committed points
+    assert any(e.kind == "replan" and e.data["reason"] == "conflict" for e in out.events)
+
+
+def test_silent_neighbour_is_waited_for_at_most_wait_timeout() -> None:
+    scenario = load_scenario("corridor_swap")
+    core = AgentCore(scenario, "b", timer=lambda: 0.0)
+    a = Other("a", 0.81, 0.0)  # 0.79 m: in range, beyond where the filter acts
+    t, mode = 0.0, "wait"
+    while mode == "wait" and t < 10:
+        mode = core.step(Observation(t, (1.6, 0.0, 0.0), (a,))).mode
+        t += 0.1
+    assert scenario.replan.wait_timeout <= t <= scenario.replan.wait_timeout + 0.3
+    assert mode in ("local", "replan")
+
+
+def test_highest_priority_robot_moves_freely() -> None:
+    scenario = load_scenario("corridor_swap")
+    core = AgentCore(scenario, "a")
+    b = Other("b", 0.75, 0.0)
+    state = RobotState(0.0, 1, "b", 0.75, 0.0, 0.0, "R12", "navigate", 1)
+    out = core.step(Observation(0.0, (0.0, 0.0, 0.0), (b,), {"b": state}))
+    assert out.mode == "navigate"  # b cooperates: it gives way
+    assert not any(e.kind == "replan" for e in out.events)
+    # A robot that stopped broadcasting is an uncooperative obstacle, even for the highest.
+    core = AgentCore(scenario, "a")
+    out = core.step(Observation(0.0, (0.0, 0.0, 0.0), (b,)))
+    assert out.mode in ("local", "replan")
