@@ -28,7 +28,7 @@ from fleet.processes import ChildProcesses, free_port, ltl_fleet_argv
 from fleet.recording import read_recording
 from fleet.report import summarize
 from protocol import keys
-from protocol.bus import BusError, load_config, open_session
+from protocol.bus import BusError, describe_config, load_config, open_session
 from protocol.errors import FleetError
 from protocol.messages import Clock, DecodeError, decode
 from protocol.process import stop_on_signals
@@ -62,7 +62,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="use this running router instead of starting one (repeatable)",
     )
     parser.add_argument(
-        "--config", metavar="FILE", default="broker_config/client.json5", help="Zenoh client config"
+        "--config",
+        metavar="FILE",
+        default="broker_config/client.json5",
+        help="Zenoh client config of every process (broker_config/secure/client.json5: mTLS)",
+    )
+    parser.add_argument(
+        "--router-config",
+        metavar="FILE",
+        default="broker_config/router.json5",
+        help="config of the router it starts (broker_config/secure/router.json5: mTLS + ACL)",
     )
     parser.add_argument(
         "--lockstep", action="store_true", help="run the world and every agent in this process"
@@ -144,8 +153,9 @@ def run_distributed(
     session = progress = None
     try:
         if not endpoints:
-            endpoint = f"tcp/127.0.0.1:{free_port()}"
-            children.start("router", [*cli, "router", "--listen", endpoint])
+            endpoint = f"{_router_scheme(args.router_config)}/127.0.0.1:{free_port()}"
+            router = [*cli, "router", "--config", args.router_config, "--listen", endpoint]
+            children.start("router", router)
             children.wait_ready("router", "router listening on", 30.0)
             endpoints = [endpoint]
         bus = ["--config", args.config]
@@ -213,6 +223,13 @@ def run_distributed(
         children.stop_all()
     summary = summarize(read_recording(recording))
     return _finish(summary, out)
+
+
+def _router_scheme(router_config: str) -> str:
+    """The transport of the router config's first listen endpoint (``tcp``, ``tls`` ...),
+    so the launcher's loopback endpoint keeps its security."""
+    listen = describe_config(load_config(router_config, identity="router"))["listen"]
+    return listen[0].split("/", 1)[0] if listen else "tcp"
 
 
 def _finish(summary: dict, out: Path) -> int:

@@ -65,6 +65,7 @@ class SimClock:
         self._mono = time.monotonic()
         self._started = False
         self._last_feed_wall = 0.0
+        self._candidate: tuple[float, float] | None = None
 
     @property
     def speed(self) -> float:
@@ -81,19 +82,31 @@ class SimClock:
         Returns False (and ignores it) for a message that cannot be the simulator's: older
         than the last one (time never goes backwards), or further ahead than the simulator
         could have advanced since the last one (``speed`` x the wall time elapsed, plus
-        ``max_jump``), which guards against a forged or corrupted clock.
+        ``max_jump``) unless the message after it confirms the new time (a frozen process
+        catching up), which guards against a forged or corrupted clock message.
         """
         with self._cond:
             if t < self._t:
                 return False
+            now = time.monotonic()
             if self._started:
-                elapsed = time.monotonic() - self._mono
-                if t - self._t > max(speed, self._speed) * elapsed * 1.5 + self.max_jump:
-                    return False
+                rate = max(speed, self._speed) * 1.5
+                if t - self._t > rate * (now - self._mono) + self.max_jump:
+                    # A jump: believed only when the next message continues from it (a
+                    # process that was stopped, a backlog delivered at once), never on its
+                    # own (a forged or corrupted message).
+                    cand = self._candidate
+                    self._candidate = (t, now)
+                    if (
+                        cand is None
+                        or not 0.0 <= t - cand[0] <= rate * (now - cand[1]) + self.max_jump
+                    ):
+                        return False
+            self._candidate = None
             self._t = t
             self._speed = speed
-            self._mono = time.monotonic()
-            self._last_feed_wall = self._mono
+            self._mono = now
+            self._last_feed_wall = now
             self._started = True
             self._cond.notify_all()
             return True

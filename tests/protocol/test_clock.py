@@ -79,3 +79,15 @@ def test_sim_clock_accepts_the_jump_after_a_freeze() -> None:
     clock.feed(1.0, speed=4.0)
     time.sleep(0.5)  # 2 s of sim time at x4
     assert clock.feed(3.0, speed=4.0)
+
+
+def test_sim_clock_believes_a_jump_confirmed_by_the_next_message() -> None:
+    """A backlog after SIGCONT: an old message first, then the sim's current time, which
+    keeps coming. The first far one is doubted, the next one confirms it."""
+    clock = SimClock(max_jump=0.5)
+    assert clock.feed(11.0, speed=2.0)
+    assert clock.feed(11.1, speed=2.0)  # queued while stopped
+    assert not clock.feed(18.0, speed=2.0)  # far ahead of what 0 s of wall time allows
+    assert clock.feed(18.01, speed=2.0)  # ... but the next one continues from it
+    assert clock.now() >= 18.0
+    assert not clock.feed(9000.0, speed=2.0) and not clock.feed(18.02 + 5000, speed=2.0)
