@@ -337,6 +337,7 @@ def main(args: argparse.Namespace) -> int:
         # collector's way so its pauses stay short during ticks.
         gc.freeze()
         node.run(stop, store)
+        node.report_rejections(clock.now())
         log.info("%s stopping: %s", args.robot, node.timing())
     finally:
         if node is not None:

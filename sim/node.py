@@ -65,10 +65,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 class CommandInbox:
     """Commands received from Zenoh's threads, applied by the sim loop at its next step."""
 
-    def __init__(self, robot_ids: tuple[str, ...]) -> None:
+    def __init__(self, robot_ids: tuple[str, ...], now, watchdog: float) -> None:
         self._lock = threading.Lock()
         self._pending: dict[str, Twist] = {}
         self._robots = set(robot_ids)
+        self._now = now
+        self._watchdog = watchdog
         self.rejected: Counter[str] = Counter()
         self.reasons: dict[str, str] = {}
 
@@ -76,6 +78,15 @@ class CommandInbox:
         robot = keys.parse(key).ident
         if msg.robot != robot or robot not in self._robots:
             self.reject(key, f"command for {msg.robot!r} on {robot!r}'s key")
+            return
+        # Checked on arrival, so a bad command can never displace a good one waiting for
+        # the next step.
+        now = self._now()
+        if msg.t < now - self._watchdog:
+            self.reject(key, f"stale command stamped {msg.t:.3f} at {now:.3f}")
+            return
+        if msg.t > now + FUTURE_TOLERANCE:
+            self.reject(key, f"command stamped {msg.t:.3f} in the future of {now:.3f}")
             return
         with self._lock:
             self._pending[robot] = msg
@@ -112,7 +123,7 @@ class SimNode:
         self.speed = speed
         self.ns = scenario.namespace
         self.dt = 1.0 / scenario.sim.rate
-        self.inbox = CommandInbox(world.robot_ids)
+        self.inbox = CommandInbox(world.robot_ids, lambda: self.world.t, world.watchdog)
         self.alive: set[str] = set()
         self._pose_pubs = {
             body: declare_publisher(session, keys.mocap(self.ns, body))
@@ -185,15 +196,8 @@ class SimNode:
 
     def apply_commands(self) -> None:
         now = self.world.t
-        watchdog = self.world.watchdog
         for robot, msg in self.inbox.take().items():
-            key = keys.cmd_vel(self.ns, robot)
-            if msg.t < now - watchdog:
-                self.inbox.reject(key, f"stale command stamped {msg.t:.3f} at {now:.3f}")
-            elif msg.t > now + FUTURE_TOLERANCE:
-                self.inbox.reject(key, f"command stamped {msg.t:.3f} in the future of {now:.3f}")
-            else:
-                self.world.set_command(robot, msg.vx, msg.vy, msg.w, now)
+            self.world.set_command(robot, msg.vx, msg.vy, msg.w, now)
 
     def report_collisions(self, collisions) -> None:
         for c in collisions:
@@ -249,6 +253,7 @@ class SimNode:
                     )
                     behind_warned = True
                 next_wall = time.monotonic()
+        self.report_rejections()  # what arrived since the last report
 
 
 def main(args: argparse.Namespace) -> int:
