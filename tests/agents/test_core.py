@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -48,7 +49,7 @@ def reached(outputs) -> list[str]:
 
 def test_both_robots_walk_their_plans_and_respect_limits() -> None:
     scenario = load_scenario("exp1_local")
-    world, cores, outputs = closed_loop(scenario, 45.0)
+    _world, cores, outputs = closed_loop(scenario, 45.0)
     r0, r1 = reached(outputs["rosie0"]), reached(outputs["rosie1"])
     assert r0[:5] == ["R8", "R14", "R20", "R14", "R8"]
     assert r0.count("R20") >= 2 and r1.count("R17") >= 2 and r1.count("R21") >= 2
@@ -67,7 +68,7 @@ def test_trajectory_is_the_predicted_horizon_with_times() -> None:
     t, out = outputs["rosie0"][3]
     times = [p[0] for p in out.trajectory]
     assert times[0] == pytest.approx(t) and len(times) == scenario.control.horizon + 1
-    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    assert all(b > a for a, b in itertools.pairwise(times))
 
 
 def test_stale_pose_and_estop_give_a_controlled_stop() -> None:
@@ -133,7 +134,7 @@ robots:
 def test_action_dimension_picks_and_drops_in_closed_loop() -> None:
     """Thesis 4.1 task 1: loaded and unloaded infinitely often, never r4."""
     scenario = parse_scenario(yaml.safe_load(ACTIONS), "actions.yaml")
-    world, cores, outputs = closed_loop(scenario, 80.0)
+    _world, _cores, outputs = closed_loop(scenario, 80.0)
     actions = [
         e.data["action"]
         for _, o in outputs["porter"]
@@ -180,7 +181,7 @@ def test_tick_messages_follow_the_contract() -> None:
         keys.state("fleet", "rosie0"),
         keys.plan("fleet", "rosie0"),
     }
-    for key, message in msgs:
+    for _key, message in msgs:
         assert decode(encode(message)).KIND == message.KIND  # every message is valid on the wire
     plan = by_key[keys.plan("fleet", "rosie0")]
     assert (

@@ -238,28 +238,29 @@ def test_client_without_certificate_is_refused(
     assert "cannot reach the Zenoh router" in str(err.value)
 
 
+@pytest.mark.parametrize(("me", "victim"), [("rosie1", "rosie0"), ("rosie0", "rosie1")])
 def test_robot_certificate_publishes_only_its_own_keys(
-    secure_router: str, cert_dir: Path, monkeypatch
+    secure_router: str, cert_dir: Path, monkeypatch, me: str, victim: str
 ) -> None:
     got = Received()
     with (
         _secure_client(secure_router, cert_dir, "operator", monkeypatch) as operator,
-        _secure_client(secure_router, cert_dir, "rosie0", monkeypatch) as rosie0,
+        _secure_client(secure_router, cert_dir, me, monkeypatch) as robot,
     ):
         sub = subscribe(operator, keys.everything(NS), got.on_message, on_reject=got.on_reject)
-        own = declare_publisher(rosie0, keys.cmd_vel(NS, "rosie0"))
-        other = declare_publisher(rosie0, keys.cmd_vel(NS, "rosie1"))
-        estop = declare_publisher(rosie0, keys.estop(NS))
+        own = declare_publisher(robot, keys.cmd_vel(NS, me))
+        other = declare_publisher(robot, keys.cmd_vel(NS, victim))
+        estop = declare_publisher(robot, keys.estop(NS))
         # Its own cmd_vel gets through (publish until discovery completes) ...
-        assert wait_until(lambda: (publish(own, _twist("rosie0")), got.items)[1], 10.0)
-        # ... rosie1's cmd_vel and the e-stop release never do.
+        assert wait_until(lambda: (publish(own, _twist(me)), got.items)[1], 10.0)
+        # ... the other robot's cmd_vel and the e-stop release never do.
         for seq in range(20):
-            publish(other, _twist("rosie1", seq))
-            publish(estop, EStop(t=float(seq), engaged=False, source="rosie0", reason="release"))
-            publish(own, _twist("rosie0", 100 + seq))
+            publish(other, _twist(victim, seq))
+            publish(estop, EStop(t=float(seq), engaged=False, source=me, reason="release"))
+            publish(own, _twist(me, 100 + seq))
         assert wait_until(lambda: any(getattr(m, "seq", 0) == 119 for _, m in got.items), 5.0)
         time.sleep(0.2)
-        assert set(got.key_list()) == {"fleet/robot/rosie0/cmd_vel"}
+        assert set(got.key_list()) == {f"fleet/robot/{me}/cmd_vel"}
         sub.undeclare()
 
 
