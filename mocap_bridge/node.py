@@ -243,7 +243,7 @@ def config_from_args(args: argparse.Namespace) -> MocapConfig:
 def main(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     stop = stop_on_signals()
-    session = session_from_args(args, identity=config.node_id)
+    session = session_from_args(args, identity="mocap")  # the secured ACL's subject
     try:
         return run(config, session, stop)
     finally:

@@ -3,7 +3,7 @@
 #
 #   broker_config/secure/make_certs.sh OUT_DIR [IDENTITY ...]
 #
-# Default identities: router sim recorder operator rosie0 rosie1 rosie2 rosie3.
+# Default identities: router sim mocap recorder operator rosie0 rosie1 rosie2 rosie3.
 # Each certificate's common name is its identity; the router's ACL (router.json5) grants
 # rights by common name. Keys are EC P-256; certificates carry serverAuth and clientAuth and
 # the SANs localhost, router (docker-compose) and 127.0.0.1. For tests and labs only: a real
@@ -12,7 +12,7 @@ set -euo pipefail
 out=${1:?usage: make_certs.sh OUT_DIR [IDENTITY ...]}
 shift
 ids=("$@")
-[ ${#ids[@]} -gt 0 ] || ids=(router sim recorder operator rosie0 rosie1 rosie2 rosie3)
+[ ${#ids[@]} -gt 0 ] || ids=(router sim mocap recorder operator rosie0 rosie1 rosie2 rosie3)
 command -v openssl >/dev/null || { echo "make_certs.sh: openssl not found" >&2; exit 2; }
 mkdir -p "$out"
 cd "$out"
