@@ -38,7 +38,7 @@ from protocol.bus import (
     subscribe,
     watch_liveliness,
 )
-from protocol.clock import SimClock, WallClock
+from protocol.clock import SimClock, add_clock_argument, clock_from_args
 from protocol.messages import (
     Clock,
     DecodeError,
@@ -61,12 +61,7 @@ STATE_MAX_AGE = 3600.0
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", required=True, help="scenario file or shipped name")
     parser.add_argument("--robot", required=True, help="the robot id this agent drives")
-    parser.add_argument(
-        "--clock",
-        choices=("sim", "wall"),
-        default="sim",
-        help="time base: the simulator's <ns>/clock (default) or the wall clock (lab)",
-    )
+    add_clock_argument(parser)
     parser.add_argument(
         "--state-dir",
         metavar="DIR",
@@ -307,7 +302,7 @@ def main(args: argparse.Namespace) -> int:
     scenario.robot(args.robot)  # unknown id: one clear error before any work
     stop = stop_on_signals()
     core = AgentCore(scenario, args.robot)
-    clock = SimClock() if args.clock == "sim" else WallClock()
+    clock = clock_from_args(args)
     session = session_from_args(args, identity=args.robot)
     node = None
     try:

@@ -93,15 +93,16 @@ class ChildProcesses:
             time.sleep(0.05)
         raise ChildError(f"{name} was not ready within {timeout:g} s (log {child.log})")
 
-    def stop(self, name: str, timeout: float = 10.0) -> int | None:
-        """SIGTERM the child's group, wait up to ``timeout`` [s], then SIGKILL it."""
+    def stop(self, name: str, timeout: float = 10.0, sig: int = signal.SIGTERM) -> int | None:
+        """Send ``sig`` (SIGTERM) to the child's group, wait up to ``timeout`` [s], then
+        SIGKILL it. Returns its exit status."""
         child = self.children.get(name)
         if child is None:
             return None
         proc = child.proc
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGTERM)
+                os.killpg(proc.pid, sig)
             try:
                 proc.wait(timeout)
             except subprocess.TimeoutExpired:

@@ -15,7 +15,7 @@ import zenoh
 from fleet.recording import RecordingWriter
 from protocol import keys
 from protocol.bus import add_bus_arguments, declare_token, session_from_args
-from protocol.clock import SimClock, WallClock
+from protocol.clock import SimClock, WallClock, add_clock_argument, clock_from_args
 from protocol.messages import Clock, DecodeError, decode
 from protocol.process import stop_on_signals
 from protocol.scenario import load_scenario, resolve_scenario_path
@@ -26,12 +26,7 @@ log = logging.getLogger("ltl-fleet.record")
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", required=True, help="scenario file or shipped name")
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="MCAP file to write")
-    parser.add_argument(
-        "--clock",
-        choices=("sim", "wall"),
-        default="sim",
-        help="time base of log times: the simulator's clock (default) or the wall clock (lab)",
-    )
+    add_clock_argument(parser)
     parser.add_argument(
         "--duration", type=float, default=None, help="stop after this much time [s]"
     )
@@ -66,7 +61,7 @@ class Recorder:
 def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     text = resolve_scenario_path(args.scenario).read_text(encoding="utf-8")
-    clock = SimClock() if args.clock == "sim" else WallClock()
+    clock = clock_from_args(args)
     stop = stop_on_signals()
     session = session_from_args(args, identity="recorder")
     writer = RecordingWriter(

@@ -49,7 +49,7 @@ from protocol.bus import (
     publish,
     session_from_args,
 )
-from protocol.clock import SimClock, WallClock
+from protocol.clock import SimClock, WallClock, add_clock_argument, clock_from_args
 from protocol.messages import Clock, DecodeError, Event, decode
 from protocol.process import stop_on_signals
 from protocol.scenario import Scenario, load_scenario
@@ -134,12 +134,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=0.1,
         help="gamepad stick dead zone, fraction of the half range (default 0.1)",
     )
-    parser.add_argument(
-        "--clock",
-        choices=("sim", "wall"),
-        default="sim",
-        help="time base of the messages: the simulator's clock (default) or the wall clock (lab)",
-    )
+    add_clock_argument(parser)
     parser.add_argument(
         "--rate",
         type=_positive,
@@ -521,7 +516,7 @@ def _device_input(args: argparse.Namespace, scenario: Scenario) -> OperatorInput
 def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     scenario.robot(args.robot)  # ScenarioError listing the known ids
-    clock: SimClock | WallClock = SimClock() if args.clock == "sim" else WallClock()
+    clock = clock_from_args(args)
     script = None
     start = None
     source: OperatorInput | None = None

@@ -16,11 +16,12 @@ All three offer ``now()`` and ``sleep_until(t, stop)``; a node's loop is written
 
 from __future__ import annotations
 
+import argparse
 import threading
 import time
 from typing import Protocol
 
-__all__ = ["Clock", "ManualClock", "SimClock", "WallClock"]
+__all__ = ["Clock", "ManualClock", "SimClock", "WallClock", "add_clock_argument", "clock_from_args"]
 
 
 class Clock(Protocol):
@@ -166,3 +167,18 @@ class ManualClock:
             return False
         self.t = max(self.t, t)
         return True
+
+
+def add_clock_argument(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--clock sim|wall`` flag of every process that stamps or reads times."""
+    parser.add_argument(
+        "--clock",
+        choices=("sim", "wall"),
+        default="sim",
+        help="time base: the simulator's <ns>/clock (default) or the wall clock (lab)",
+    )
+
+
+def clock_from_args(args: argparse.Namespace) -> SimClock | WallClock:
+    """The clock ``--clock`` asked for (a `SimClock` still to be fed)."""
+    return SimClock() if args.clock == "sim" else WallClock()

@@ -1,37 +1,20 @@
-"""Test harness for tests that start real processes: free loopback ports, a process group
-that waits for readiness lines with deadlines and always stops what it started."""
+"""Test harness for tests that start real processes: the launcher's own child-process
+management (`fleet.processes`: process groups, logs, stop with SIGTERM then SIGKILL), with
+readiness waits on output and failure descriptions for assertion messages."""
 
 from __future__ import annotations
 
-import contextlib
-import os
-import shutil
-import signal
-import socket
-import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from fleet.processes import ChildProcesses, free_port, ltl_fleet_argv
+
 __all__ = ["ProcessGroup", "free_port", "ltl_fleet_command", "wait_until"]
 
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def ltl_fleet_command() -> list[str]:
-    """How to run the `ltl-fleet` console script of the interpreter running the tests."""
-    script = Path(sys.executable).with_name("ltl-fleet")
-    if script.is_file():
-        return [str(script)]
-    found = shutil.which("ltl-fleet")
-    return [found] if found else [sys.executable, "-m", "fleet.cli"]
+ltl_fleet_command = ltl_fleet_argv
+"""How to run the `ltl-fleet` console script of the interpreter running the tests."""
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, interval: float = 0.02) -> bool:
@@ -44,15 +27,12 @@ def wait_until(predicate: Callable[[], object], timeout: float, interval: float 
     return bool(predicate())
 
 
-class ProcessGroup:
-    """Processes started for one test; `stop_all` (also on exit of the ``with``) sends
-    SIGTERM, waits, then SIGKILLs whatever is left. Output goes to log files kept for
-    failure messages."""
+class ProcessGroup(ChildProcesses):
+    """Processes started for one test; all stopped on exit of the ``with``, whatever
+    happened."""
 
     def __init__(self) -> None:
-        self._dir = Path(tempfile.mkdtemp(prefix="ltl-fleet-test-"))
-        self.procs: dict[str, subprocess.Popen] = {}
-        self.logs: dict[str, Path] = {}
+        super().__init__(Path(tempfile.mkdtemp(prefix="ltl-fleet-test-")))
 
     def __enter__(self) -> ProcessGroup:
         return self
@@ -60,61 +40,26 @@ class ProcessGroup:
     def __exit__(self, *exc: object) -> None:
         self.stop_all()
 
-    def start(
-        self, name: str, argv: Sequence[str], env: dict[str, str] | None = None
-    ) -> subprocess.Popen:
-        log = self._dir / f"{name}.log"
-        full_env = dict(os.environ)
-        full_env["PYTHONUNBUFFERED"] = "1"
-        if env:
-            full_env.update(env)
-        with open(log, "wb") as out:
-            proc = subprocess.Popen(
-                list(argv),
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                env=full_env,
-                start_new_session=True,
-            )
-        self.procs[name] = proc
-        self.logs[name] = log
-        return proc
+    @property
+    def procs(self) -> dict:
+        """Name -> `subprocess.Popen`."""
+        return {name: child.proc for name, child in self.children.items()}
+
+    def start(self, name: str, argv: Sequence[str], env: dict[str, str] | None = None):
+        return super().start(name, list(argv), env).proc
 
     def output(self, name: str) -> str:
-        try:
-            return self.logs[name].read_text(errors="replace")
-        except OSError:
-            return ""
+        child = self.children.get(name)
+        return child.output(10_000) if child is not None else ""
 
     def wait_for_output(self, name: str, text: str, timeout: float) -> bool:
-        proc = self.procs[name]
-        return wait_until(
-            lambda: text in self.output(name) or proc.poll() is not None, timeout
-        ) and (text in self.output(name))
-
-    def stop(self, name: str, timeout: float = 10.0, sig: int = signal.SIGTERM) -> int | None:
-        proc = self.procs.get(name)
-        if proc is None:
-            return None
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, sig)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(5)
-        return proc.returncode
-
-    def stop_all(self) -> None:
-        for name in reversed(list(self.procs)):
-            self.stop(name)
+        proc = self.children[name].proc
+        wait_until(lambda: text in self.output(name) or proc.poll() is not None, timeout)
+        return text in self.output(name)
 
     def describe(self) -> str:
         """Every process's exit code and the tail of its log, for assertion messages."""
-        parts = []
-        for name, proc in self.procs.items():
-            tail = "\n".join(self.output(name).splitlines()[-25:])
-            parts.append(f"--- {name} (exit {proc.poll()}) ---\n{tail}")
-        return "\n".join(parts)
+        return "\n".join(
+            f"--- {name} (exit {c.proc.poll()}) ---\n{c.output(25)}"
+            for name, c in self.children.items()
+        )
