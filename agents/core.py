@@ -5,8 +5,11 @@ The tick of ARCHITECTURE.md, "The agent's control tick":
     own pose -> region -> tracked Büchi states (the executive's belief)
     -> executive: the current step of the prefix-suffix plan; re-plan from the current
        belief when the observed run leaves the plan
+    -> coordination (`agents.coordination`): conflicts, priority waits, localTrajectory and
+       its tracking, deadlock detection and yielding
     -> navigation MPC for ``goto_<region>`` (start+goal box, terminal set, input bounds)
-    -> safety filter against every body within the sensing radius   ->  command
+    -> human in the loop: u = u_auto + kappa * u_human (`hil.mixing`)
+    -> safety filter (bodies in range, walls, blocked and trap regions)   ->  command
 
 No Zenoh, no clock: the observation carries the time; the node (`agents.node`) and the
 lockstep runner (`fleet.lockstep`) build observations and publish the outputs. A stale or
