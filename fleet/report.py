@@ -91,6 +91,17 @@ def _series(recording: Recording) -> dict[str, Any]:
     return {"poses": poses, "cmds": cmds, "teleop": teleop, "hil": hil}
 
 
+def _with_gaps(rows: list[tuple], gap: float) -> list[tuple]:
+    """Rows with a NaN row inserted wherever time jumps by more than ``gap`` [s], so plotted
+    lines break there instead of bridging the interval."""
+    out: list[tuple] = []
+    for row in rows:
+        if out and row[0] - out[-1][0] > gap:
+            out.append((out[-1][0] + 1e-6, *([math.nan] * (len(row) - 1))))
+        out.append(row)
+    return out
+
+
 def _twist3(value: object) -> bool:
     return (
         isinstance(value, (list, tuple))
@@ -245,12 +256,14 @@ def make_report(recording: Recording, out: Path) -> list[Path]:
     ax.legend(fontsize=8)
     written.append(_save(fig, out / "distances.png"))
 
-    # Mixed-initiative control of driven robots (thesis Fig. 6.21).
+    # Mixed-initiative control of driven robots (thesis Fig. 6.21). Lines break where the
+    # human let go (no hil event for more than a few ticks).
     for rid, rows in data["hil"].items():
         if not rows:
             continue
+        rows = _with_gaps(rows, 0.3)
         t = [row[0] for row in rows]
-        c = [x for x in data["cmds"].get(rid, [])]
+        c = data["cmds"].get(rid, [])
         fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
         axes[0].plot([x[0] for x in c], [math.hypot(x[1], x[2]) for x in c], label="MIC |v|")
         axes[0].plot([x[0] for x in c], [x[3] for x in c], label="MIC w")
@@ -260,9 +273,10 @@ def make_report(recording: Recording, out: Path) -> list[Path]:
         axes[2].plot(t, [r[7] for r in rows], label="human w")
         axes[3].plot(t, [r[1] for r in rows], color="k", label="kappa")
         axes[3].set_ylim(-0.05, 1.05)
-        for a in axes:
+        for a, unit in zip(axes, ("m/s, rad/s", "m/s, rad/s", "m/s, rad/s", ""), strict=True):
             a.legend(fontsize=8, loc="upper right")
-        axes[0].set_title(f"{rid}: mixed-initiative control")
+            a.set_ylabel(unit)
+        axes[0].set_title(f"{rid}: mixed-initiative control (MIC = u_r + kappa u_h, filtered)")
         axes[-1].set_xlabel("t [s]")
         written.append(_save(fig, out / f"hil_{rid}.png"))
 
