@@ -60,6 +60,7 @@ __all__ = [
     "REFUGE_TOWARD",
     "Coordination",
     "Decision",
+    "latency",
 ]
 
 _ZERO = BodyTwist(0.0, 0.0, 0.0)
@@ -101,7 +102,7 @@ class Coordination:
         robot_id: str,
         executive: Executive,
         emit: Callable[..., None],
-        timer: Callable[[], float],
+        timer: Callable[[], float] | None,
     ) -> None:
         self.scenario = scenario
         self.id = robot_id
@@ -252,7 +253,8 @@ class Coordination:
         if obstacles is None:
             return Decision(_ZERO, "wait")
         self._pending = False
-        t0 = self.timer()
+        timer = self.timer or _no_timer
+        t0 = timer()
         res = self.local.solve(
             obs.pose,
             self.ex.belief,
@@ -261,27 +263,16 @@ class Coordination:
             t=obs.t,
             goal=self.ws.center(self.ex.goal),
         )
-        latency = (self.timer() - t0) * 1e3
         if not res.ok:
             self._retry_at = obs.t + self.rp.retry_interval
-            self.emit(
-                "replan_failed",
-                status=res.status.value,
-                samples=res.samples,
-                latency_ms=round(latency, 3),
-            )
+            self.emit("replan_failed", status=res.status.value, samples=res.samples)
             return Decision(_ZERO, "replan")
         # Re-plan the task from where the path ends (cached; the executive re-plans again
         # from the belief it actually tracks when the path is done).
-        t1 = self.timer()
         self.planner.plan(res.end_belief)
-        latency += (self.timer() - t1) * 1e3
+        measured = (timer() - t0) * 1e3 if self.timer is not None else None
         self.emit(
-            "replan",
-            reason="conflict",
-            latency_ms=round(latency, 3),
-            samples=res.samples,
-            nodes=res.nodes,
+            "replan", reason="conflict", samples=res.samples, nodes=res.nodes, **latency(measured)
         )
         self._start(res.path, "local")
         return self._track(obs, bodies)
@@ -450,6 +441,15 @@ class Coordination:
 
     def status(self) -> dict[str, Any]:
         return {"conflicts": self.conflicts.count, "deadlocks": self.deadlock.count}
+
+
+def latency(ms: float | None) -> dict[str, float]:
+    """An event's ``latency_ms`` field [ms], absent when not measured (no timer)."""
+    return {} if ms is None else {"latency_ms": round(ms, 3)}
+
+
+def _no_timer() -> float:
+    return 0.0
 
 
 def _angle(a: float) -> float:

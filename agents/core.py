@@ -28,7 +28,7 @@ from typing import Any
 
 from agents.control import Body, BodyTwist, FilterStatus, NavigationMpc, SafetyFilter
 from agents.control.static_obstacles import static_bodies
-from agents.coordination import Coordination
+from agents.coordination import Coordination, latency
 from agents.executive import Executive
 from agents.planning.errors import PlanningError, UnsatisfiableError
 from agents.planning.planner import RobotPlanner
@@ -37,7 +37,14 @@ from hil.mixing import MixedInitiative
 from protocol.messages import RobotState
 from protocol.scenario import Scenario
 
-__all__ = ["ACTION_DWELL", "AgentCore", "CoreEvent", "Observation", "Other", "TickOutput"]
+__all__ = [
+    "ACTION_DWELL",
+    "AgentCore",
+    "CoreEvent",
+    "Observation",
+    "Other",
+    "TickOutput",
+]
 
 ACTION_DWELL = 1.0
 """[s] an action step (``pick``, ``drop``) holds the robot at its region's centre this long."""
@@ -110,7 +117,7 @@ class AgentCore:
         robot_id: str,
         *,
         planner: RobotPlanner | None = None,
-        timer: Callable[[], float] = time.perf_counter,
+        timer: Callable[[], float] | None = time.perf_counter,
     ) -> None:
         self.scenario = scenario
         self.spec = scenario.robot(robot_id)
@@ -254,9 +261,7 @@ class AgentCore:
             )
             if not seen.on_plan and not self.coord.following:  # along a local path: expected
                 self._emit(
-                    "replan",
-                    reason="left the plan",
-                    latency_ms=round(self.executive.last_replan_ms, 3),
+                    "replan", reason="left the plan", **latency(self.executive.last_replan_ms)
                 )
 
     def _advance_steps(self, t: float, x: float, y: float) -> None:
@@ -361,5 +366,5 @@ class AgentCore:
         except UnsatisfiableError as exc:
             self._emit("replan_failed", reason=str(exc)[:200])
             return False
-        self._emit("replan", reason="requested", latency_ms=round(self.executive.last_replan_ms, 3))
+        self._emit("replan", reason="requested", **latency(self.executive.last_replan_ms))
         return True

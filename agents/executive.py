@@ -5,7 +5,8 @@ and re-planning from the *current* tracked belief when the observed run leaves t
 Pure: it is told which region the robot is observed in and when a step is reached; it owns
 the `RobotPlanner`'s belief. Region entries are tracked whatever drove the robot (the plan, a
 local trajectory, a human), so the task's progress is never lost. Re-planning latency is
-measured with an injected ``timer`` (a measurement only, never an input to a decision).
+measured with an injected ``timer`` (a measurement only, never an input to a decision; none
+in the deterministic lockstep runner, whose summaries must not depend on the machine).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class Executive:
         self,
         planner: RobotPlanner,
         belief: Belief | None = None,
-        timer: Callable[[], float] = time.perf_counter,
+        timer: Callable[[], float] | None = time.perf_counter,
     ) -> None:
         self.planner = planner
         self._timer = timer
@@ -61,7 +62,8 @@ class Executive:
         self.replans = 0
         self.revision = 0
         """incremented whenever the plan or the current step changes"""
-        self.last_replan_ms = 0.0
+        self.last_replan_ms: float | None = None
+        """latency of the last re-plan [ms]; None without a timer (deterministic runs)"""
 
     # -- queries -----------------------------------------------------------------------------
 
@@ -145,11 +147,12 @@ class Executive:
     def replan(self) -> Plan:
         """A new optimal plan from the current belief (never from the automaton's initial
         state). Raises `UnsatisfiableError` when no plan exists from here."""
-        t0 = self._timer()
+        t0 = self._timer() if self._timer is not None else 0.0
         try:
             self.plan = self.planner.plan(self.belief)
         finally:
-            self.last_replan_ms = (self._timer() - t0) * 1e3
+            if self._timer is not None:
+                self.last_replan_ms = (self._timer() - t0) * 1e3
         self._index = 0
         self._in_suffix = not self.plan.prefix
         self.replans += 1

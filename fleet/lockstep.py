@@ -6,7 +6,8 @@ have built (`agents.observer`, from the same mocap poses, neighbour states, live
 e-stop), and its outputs are the messages its node would have published. Everything is
 encoded and recorded as on the bus, so the run directory holds the same ``run.mcap`` and
 ``summary.json`` as a distributed run. Two runs with the same seed make the same
-recording (up to the measured re-planning latencies, which are measurements).
+recording and summary; re-planning latencies are not measured here (``replan_ms`` is null):
+they depend on the machine, and the distributed runner and the benchmarks measure them.
 
 Simplifications against the distributed runner, all in the direction of determinism:
 commands take effect at the next world step (no transport delay) and agents tick in robot
@@ -45,7 +46,9 @@ class LockstepRun:
     def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
         self.scenario = scenario
         self.world = World.from_scenario(scenario, seed=seed)
-        self.cores = {r.id: AgentCore(scenario, r.id) for r in scenario.robots}
+        # No timer: re-planning latencies are machine measurements, and a lockstep run must
+        # not depend on the machine (they are measured by the distributed runner).
+        self.cores = {r.id: AgentCore(scenario, r.id, timer=None) for r in scenario.robots}
         self.inputs = {r.id: ObservationBuilder(scenario, r.id) for r in scenario.robots}
         self.seq = dict.fromkeys(self.cores, 0)
         self.ns = scenario.namespace

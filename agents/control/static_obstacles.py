@@ -16,7 +16,7 @@ from collections.abc import Iterable
 from agents.control.safety_filter import Body
 from protocol.workspace import Box, Workspace
 
-__all__ = ["TRAP_CLEARANCE", "box_body", "boundary_bodies", "static_bodies"]
+__all__ = ["TRAP_CLEARANCE", "boundary_bodies", "box_body", "static_bodies"]
 
 TRAP_CLEARANCE = 0.05
 """[m] how far the robot's centre stays outside a trap region."""

@@ -33,10 +33,8 @@ def run(tmp: Path, name: str, *extra: str) -> dict:
 def test_same_seed_same_summary_and_recording(tmp_path: Path) -> None:
     a = run(tmp_path, "a")
     b = run(tmp_path, "b")
-    for s in (a, b):  # latencies are measurements, the rest is behaviour
-        for r in s["robots"].values():
-            r.pop("replan_ms")
-    assert a == b
+    assert a == b  # re-planning latencies are not measured in lockstep: null
+    assert all(r["replan_ms"]["p50"] is None for r in a["robots"].values())
     ra, rb = (
         read_recording(tmp_path / "a" / "run.mcap"),
         read_recording(tmp_path / "b" / "run.mcap"),
