@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -438,9 +438,6 @@ class Coordination:
         if scale > 1.0:
             cmd = BodyTwist(cmd.vx / scale, cmd.vy / scale, cmd.w)
         return Decision(cmd, "local", trajectory)
-
-    def status(self) -> dict[str, Any]:
-        return {"conflicts": self.conflicts.count, "deadlocks": self.deadlock.count}
 
 
 def latency(ms: float | None) -> dict[str, float]:

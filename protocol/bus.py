@@ -9,8 +9,9 @@ overrides. Config files may use two placeholders, filled from the environment:
   a process passes its own default (its robot id, ``sim``, ``operator`` ...).
 
 QoS per kind (ARCHITECTURE.md): cmd_vel is real-time priority, express, dropped under
-congestion; poses, states and teleop are latest-only (dropped under congestion, the consumer
-keeps the newest per key); e-stop, events, plans and the clock are reliable and block.
+congestion; poses, states and teleop are latest-only (dropped under congestion; consumers
+keep the newest per key, e.g. `agents.observer.ObservationBuilder`); e-stop, events, plans
+and the clock are reliable and block.
 """
 
 from __future__ import annotations
@@ -20,8 +21,6 @@ import json
 import logging
 import os
 import re
-import threading
-from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,6 @@ from protocol.messages import DecodeError, Message, decode, encode
 __all__ = [
     "DEFAULT_CONFIG",
     "BusError",
-    "LatestInbox",
     "Qos",
     "add_bus_arguments",
     "config_path",
@@ -263,61 +261,6 @@ def subscribe(
             log.exception("message handler failed on %s", key)
 
     return session.declare_subscriber(key_expr, callback)
-
-
-class LatestInbox:
-    """Thread-safe store of the newest valid message per key, with rejection counts.
-
-    Use as the handler pair of `subscribe`; the consumer reads a snapshot at its own rate
-    (latest-only semantics: older samples are simply overwritten). ``accept`` may veto a
-    decoded message (e.g. an id that does not match its key) by returning a reason string.
-    """
-
-    def __init__(self, accept: Callable[[str, Message], str | None] | None = None) -> None:
-        self._lock = threading.Lock()
-        self._latest: dict[str, Message] = {}
-        self._accept = accept
-        self.rejected: Counter[str] = Counter()
-        self.last_reason: dict[str, str] = {}
-        self.received = 0
-
-    def on_message(self, key: str, message: Message) -> None:
-        if self._accept is not None:
-            reason = self._accept(key, message)
-            if reason is not None:
-                self._reject(key, reason)
-                return
-        with self._lock:
-            self._latest[key] = message
-            self.received += 1
-
-    def on_reject(self, key: str, error: DecodeError) -> None:
-        self._reject(key, str(error))
-
-    def _reject(self, key: str, reason: str) -> None:
-        with self._lock:
-            self.rejected[key] += 1
-            self.last_reason[key] = reason
-
-    def snapshot(self) -> dict[str, Message]:
-        """A copy of the newest message per key."""
-        with self._lock:
-            return dict(self._latest)
-
-    def get(self, key: str) -> Message | None:
-        with self._lock:
-            return self._latest.get(key)
-
-    def forget(self, key: str) -> None:
-        with self._lock:
-            self._latest.pop(key, None)
-
-    def take_rejections(self) -> dict[str, tuple[int, str]]:
-        """Rejections since the last call, per key: ``(count, last reason)``."""
-        with self._lock:
-            out = {k: (n, self.last_reason.get(k, "")) for k, n in self.rejected.items()}
-            self.rejected.clear()
-            return out
 
 
 # -- liveliness ------------------------------------------------------------------------------

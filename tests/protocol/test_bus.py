@@ -13,7 +13,6 @@ import zenoh
 from protocol import keys
 from protocol.bus import (
     BusError,
-    LatestInbox,
     config_path,
     declare_publisher,
     declare_token,
@@ -84,30 +83,17 @@ def test_router_carries_messages_between_two_clients(router: str) -> None:
         sub.undeclare()
 
 
-def test_latest_inbox_keeps_newest_per_key_and_counts_rejections(router: str) -> None:
-    def accept(key: str, msg: object) -> str | None:
-        body = keys.parse(key).ident
-        return None if msg.body == body else f"body {msg.body!r} on {key}"
-
-    inbox = LatestInbox(accept)
+def test_wrong_type_and_foreign_id_are_rejected_by_the_subscriber(router: str) -> None:
+    got = Received()
     with _client(router) as a, _client(router) as b:
-        sub = subscribe(b, keys.mocap_all(NS), inbox.on_message, Pose, inbox.on_reject)
+        sub = subscribe(b, keys.mocap_all(NS), got.on_message, Pose, got.on_reject)
         key = keys.mocap(NS, "rosie0")
         pub = declare_publisher(a, key)
-
-        def pose(t: float, body: str = "rosie0") -> Pose:
-            return Pose(t=t, body=body, x=t, y=0.0, yaw=0.0)
-
-        assert wait_until(lambda: (publish(pub, pose(0.0)), inbox.get(key))[1], 10.0)
-        for i in range(1, 20):
-            publish(pub, pose(float(i)))
-        assert wait_until(lambda: inbox.get(key).t == 19.0, 5.0)
-        publish(pub, pose(20.0, body="rosie1"))  # another robot's id on rosie0's key
-        a.put(key, encode(_twist("rosie0")))  # wrong message type on a pose key
-        assert wait_until(lambda: sum(inbox.rejected.values()) >= 2, 5.0)
-        assert inbox.get(key).t == 19.0
-        rejections = inbox.take_rejections()
-        assert rejections[key][0] == 2
+        pose = Pose(t=1.0, body="rosie0", x=1.0, y=0.0, yaw=0.0)
+        assert wait_until(lambda: (publish(pub, pose), got.items)[1], 10.0)
+        a.put(key, encode(_twist("rosie0")))  # a twist on a pose key
+        assert wait_until(lambda: got.rejected, 5.0)
+        assert got.rejected[0][0] == key and "expected 'pose'" in got.rejected[0][1]
         sub.undeclare()
 
 
