@@ -20,7 +20,6 @@ controlled stop (zero command, source ``stop``).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -117,7 +116,7 @@ class AgentCore:
         robot_id: str,
         *,
         planner: RobotPlanner | None = None,
-        timer: Callable[[], float] | None = time.perf_counter,
+        timer: Callable[[], float] | None = None,
     ) -> None:
         self.scenario = scenario
         self.spec = scenario.robot(robot_id)

@@ -12,7 +12,6 @@ in the deterministic lockstep runner, whose summaries must not depend on the mac
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -45,7 +44,7 @@ class Executive:
         self,
         planner: RobotPlanner,
         belief: Belief | None = None,
-        timer: Callable[[], float] | None = time.perf_counter,
+        timer: Callable[[], float] | None = None,
     ) -> None:
         self.planner = planner
         self._timer = timer

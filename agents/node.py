@@ -301,7 +301,7 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     scenario.robot(args.robot)  # unknown id: one clear error before any work
     stop = stop_on_signals()
-    core = AgentCore(scenario, args.robot)
+    core = AgentCore(scenario, args.robot, timer=time.perf_counter)  # latencies measured here
     clock = clock_from_args(args)
     session = session_from_args(args, identity=args.robot)
     node = None

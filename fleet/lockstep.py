@@ -48,7 +48,7 @@ class LockstepRun:
         self.world = World.from_scenario(scenario, seed=seed)
         # No timer: re-planning latencies are machine measurements, and a lockstep run must
         # not depend on the machine (they are measured by the distributed runner).
-        self.cores = {r.id: AgentCore(scenario, r.id, timer=None) for r in scenario.robots}
+        self.cores = {r.id: AgentCore(scenario, r.id) for r in scenario.robots}
         self.inputs = {r.id: ObservationBuilder(scenario, r.id) for r in scenario.robots}
         self.seq = dict.fromkeys(self.cores, 0)
         self.ns = scenario.namespace

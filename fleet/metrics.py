@@ -103,14 +103,12 @@ class RunMetrics:
         self.min_robot_robot = math.inf
         self.min_robot_human = math.inf
         self.t = 0.0
-        self.rejections: Counter[str] = Counter()
 
     # -- feeding -----------------------------------------------------------------------------
 
     def feed(self, key: str, message: Message | None) -> None:
-        """One bus sample (``message`` None: undecodable, counted per key)."""
+        """One bus sample (``message`` None: undecodable, ignored)."""
         if message is None:
-            self.rejections[key] += 1
             return
         self.t = max(self.t, message.t)
         if isinstance(message, Pose):
@@ -161,12 +159,6 @@ class RunMetrics:
             other = event.data.get("other")
             if parsed.kind == "event" and isinstance(other, str):
                 self._collisions.add((round(event.t, 3), frozenset((parsed.ident, other))))
-            return
-        if event.kind == "reject":
-            key = event.data.get("key")
-            count = event.data.get("count")
-            if isinstance(key, str) and isinstance(count, int):
-                self.rejections[key] += count
             return
         robot = self.robots.get(parsed.ident) if parsed.kind == "event" else None
         if robot is None:

@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from agents.core import Other
 from agents.planning.planner import RobotPlanner
 from agents.planning.tracking import Belief
 from agents.replan import (
@@ -350,21 +351,6 @@ def test_the_committed_trajectory_and_commands(exp1: Scenario) -> None:
     assert res.path.command(42.0 + res.path.duration + 1.0, 0.0, 0.1) == (0.0, 0.0, 0.0)
     # A lower-priority neighbour turns it into a timed obstacle.
     TimedTrajectory(traj, 0.6)
-
-
-@dataclass(frozen=True)
-class Other:
-    """The fields of `agents.core.Other` that `body_obstacle` reads (a stand-in, so these
-    tests do not depend on the agent core)."""
-
-    id: str
-    x: float
-    y: float
-    vx: float = 0.0
-    vy: float = 0.0
-    radius: float = 0.275
-    is_human: bool = False
-    tracked: bool = True
 
 
 def test_body_obstacle_picks_the_model(exp1: Scenario) -> None:
