@@ -21,6 +21,7 @@ from fleet.recording import read_recording
 from fleet.report import summarize
 from protocol import keys
 from protocol.bus import declare_publisher, load_config, open_session, subscribe
+from protocol.clock import SimClock
 from protocol.messages import Clock, Event, Pose
 from tests.harness import ProcessGroup, free_port, ltl_fleet_command, wait_until
 
@@ -84,7 +85,7 @@ def _garbage(kind: str, key: str, k: int, rng: np.random.Generator, now: float) 
     elif kind == "clock":
         base = {"type": "clock", "v": 1, "t": now, "speed": 1.0}
         variants = [
-            {"t": now + 1e5 + k},
+            {"t": now + 1e5 * (1.0 + float(rng.random()))},  # forged, never a steady stream
             {"speed": 0.0},
             {"t": float("nan")},
             {"speed": 1e9},
@@ -111,12 +112,15 @@ class Flood:
         self.sent: Counter[str] = Counter()
         self.now = 0.0
         self._pubs = {key: declare_publisher(self.session, key) for key, _ in targets}
-        self._clock = subscribe(self.session, keys.clock(NS), self._on_clock, Clock)
+        self._clock = SimClock()
+        self._clock_sub = subscribe(self.session, keys.clock(NS), self._on_clock, Clock)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _on_clock(self, key: str, msg: Clock) -> None:
-        self.now = msg.t
+        # Follow the simulator's clock, not the flood's own forged ones.
+        if self._clock.feed(msg.t, msg.speed):
+            self.now = msg.t
 
     def start(self) -> None:
         self._thread.start()
@@ -139,7 +143,7 @@ class Flood:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(5)
-        self._clock.undeclare()
+        self._clock_sub.undeclare()
         for p in self._pubs.values():
             p.undeclare()
         self.session.close()
@@ -170,9 +174,12 @@ def test_garbage_flood_changes_nothing(procs: ProcessGroup, tmp_path: Path) -> N
     try:
         assert wait_until(lambda: flood.now >= 2.0, 60), procs.describe()
         flood.start()
-        assert wait_until(lambda: procs.procs["sim"].poll() is not None, 90), procs.describe()
+        # Stop the flood while everyone still listens (the sim runs to t = 25), so every
+        # message sent had a listener to count it.
+        assert wait_until(lambda: flood.now >= 22.0, 90), procs.describe()
     finally:
         flood.stop()
+    assert wait_until(lambda: procs.procs["sim"].poll() is not None, 90), procs.describe()
     for name in ("router", "recorder", *ROBOTS):
         assert procs.procs[name].poll() is None, f"{name} crashed\n{procs.describe()}"
     assert procs.procs["sim"].returncode == 0, procs.describe()
