@@ -109,7 +109,9 @@ def stages(scenario: Scenario, repeat: int) -> dict[str, float]:
     return out
 
 
-def planning_case(scenario: Scenario, repeat: int, run_naive: bool) -> dict[str, Any]:
+def planning_case(
+    scenario: Scenario, repeat: int, run_naive: bool, naive_repeat: int = 3
+) -> dict[str, Any]:
     ms, (planner, plan) = median_ms(lambda: end_to_end(scenario), repeat)
     case: dict[str, Any] = {
         "case": scenario.name,
@@ -123,11 +125,14 @@ def planning_case(scenario: Scenario, repeat: int, run_naive: bool) -> dict[str,
     }
     if run_naive:
         spec = scenario.robots[0]
-        t0 = time.perf_counter()
-        task = parse_task(spec.task, task_propositions(scenario))
-        ts = build_transition_system(scenario)
-        naive = naive_plan(ts, task, ts.state(spec.start), scenario.planning.gamma)
-        naive_ms = (time.perf_counter() - t0) * 1e3
+
+        def naive_end_to_end() -> Any:
+            task = parse_task(spec.task, task_propositions(scenario))
+            ts = build_transition_system(scenario)
+            return naive_plan(ts, task, ts.state(spec.start), scenario.planning.gamma)
+
+        # A median on both sides; the naive planner is slow, so fewer runs of it.
+        naive_ms, naive = median_ms(naive_end_to_end, naive_repeat)
         case.update(
             naive_ms=round(naive_ms, 1),
             naive_cost=naive.cost,
@@ -307,7 +312,7 @@ def main() -> int:
         (surveillance(100, 100), not args.quick),
         (goals(10, 50, 50), True),
     ):
-        case = planning_case(scenario, repeat, naive)
+        case = planning_case(scenario, repeat, naive, 1 if args.quick else 3)
         cases.append(case)
         line = (
             f"{case['case']:<22} product {case['product'][0]:>6} states {case['product'][1]:>7} "

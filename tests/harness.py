@@ -4,6 +4,7 @@ readiness waits on output and failure descriptions for assertion messages."""
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -37,8 +38,13 @@ class ProcessGroup(ChildProcesses):
     def __enter__(self) -> ProcessGroup:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: object, *exc: object) -> None:
         self.stop_all()
+        # Logs are kept only when the test failed, so a failure can be read afterwards.
+        if exc_type is None:
+            shutil.rmtree(self.log_dir, ignore_errors=True)
+        else:
+            print(f"process logs kept in {self.log_dir}")
 
     @property
     def procs(self) -> dict:

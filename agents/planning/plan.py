@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from agents.planning.prefix_suffix import Lasso
 from agents.planning.product import Product
 from agents.planning.transition_system import NO_ACTION
@@ -149,23 +151,26 @@ def make_plan(
 ) -> Plan:
     """Project, judge and render a product lasso."""
     ts = product.ts
-    ts_prefix = [int(product.ts_state[q]) for q in lasso.prefix]
-    ts_cycle = [int(product.ts_state[q]) for q in lasso.cycle]
+    ts_prefix = product.ts_state[np.asarray(lasso.prefix, dtype=np.int64)].tolist()
+    ts_cycle = product.ts_state[np.asarray(lasso.cycle, dtype=np.int64)].tolist()
     p, c = judge_lasso(ts_prefix, ts_cycle, product.nba.stutter_invariant)
 
     def steps(walk: list[int]) -> tuple[PlanStep, ...]:
         if len(walk) < 2:
             return ()
-        found = ts.edges(walk[:-1], walk[1:])
-        weights, actions = found.weights, found.actions
+        xs, ys = walk[:-1], walk[1:]
+        found = ts.edges(xs, ys)
+        y_arr = np.asarray(ys, dtype=np.int64)
+        numbers = (ts.region_of[y_arr] + 1).tolist()
+        loads = [ts.loads[i] for i in ts.load_of[y_arr].tolist()] if ts.loads else [None] * len(ys)
+        names = ts.action_names
         out = []
-        for x, y, w, a in zip(walk[:-1], walk[1:], weights.tolist(), actions.tolist(), strict=True):
-            region = ts.region(y)
-            if a != NO_ACTION:
-                action = ts.action_names[a]
-            else:
-                action = "stay" if x == y else f"goto_{region}"
-            out.append(PlanStep(action, region, ts.load(y), w))
+        for x, y, w, a, n, load in zip(
+            xs, ys, found.weights.tolist(), found.actions.tolist(), numbers, loads, strict=True
+        ):
+            move = "stay" if x == y else f"goto_R{n}"
+            action = names[a] if a != NO_ACTION else move
+            out.append(PlanStep(action, f"R{n}", load, w))
         return tuple(out)
 
     prefix_steps = steps(p)

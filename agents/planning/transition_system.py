@@ -77,7 +77,6 @@ class TransitionSystem:
     initial_load: int
     diagonal: bool
     _label_regions: dict[str, np.ndarray] = field(init=False, repr=False)
-    _keys: list[np.ndarray] = field(init=False, repr=False, default_factory=list)
 
     def __post_init__(self) -> None:
         ws = self.workspace
@@ -148,19 +147,25 @@ class TransitionSystem:
     def edges(self, xs: list[int], ys: list[int]) -> Transitions:
         """Weights and action indices (`NO_ACTION` for moves and stays) of the transitions
         ``xs[i] -> ys[i]``, vectorised; `PlanningError` if one is not a transition."""
-        if not self._keys:
-            src = np.repeat(np.arange(self.num_states, dtype=np.int64), np.diff(self.indptr))
-            self._keys.append(src * self.num_states + self.indices)  # sorted: CSR order
-        keys = self._keys[0]
-        want = np.asarray(xs, dtype=np.int64) * self.num_states + np.asarray(ys, dtype=np.int64)
-        k = np.searchsorted(keys, want)
-        k_ok = np.minimum(k, keys.size - 1)
-        bad = (k >= keys.size) | (keys[k_ok] != want)
+        # Each state has a handful of transitions: compare the wanted target with every
+        # slot of the source's CSR row at once (no per-system index to build).
+        x = np.asarray(xs, dtype=np.int64)
+        y = np.asarray(ys, dtype=np.int64)
+        if x.size == 0:
+            return Transitions(self.weights[:0], self.action[:0])
+        start = self.indptr[x].astype(np.int64)
+        degree = self.indptr[x + 1] - start
+        slots = np.arange(int(degree.max()))
+        pos = start[:, None] + slots[None, :]
+        inside = slots[None, :] < degree[:, None]
+        hit = inside & (self.indices[np.where(inside, pos, 0)] == y[:, None])
+        bad = ~hit.any(axis=1)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise PlanningError(
                 f"no transition {self.describe(int(xs[i]))} -> {self.describe(int(ys[i]))}"
             )
+        k = pos[np.arange(x.size), hit.argmax(axis=1)]
         return Transitions(self.weights[k], self.action[k])
 
     def describe(self, x: int) -> str:

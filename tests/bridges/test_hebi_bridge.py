@@ -224,12 +224,14 @@ def test_bridge_over_the_bus_estop_stale_rejects_and_exit(shared_router, bus, co
         reject = events.wait_for(lambda i: i.message.kind == "reject", 5.0, "a reject report")
         assert reject.message.data["key"] == keys.cmd_vel(ns, "rosie0")
 
-        # E-stop: zero within one send period of its arrival (the bridge zeroes at once).
+        # E-stop over the router: the fleet's bound (zero within 100 ms of the message). The
+        # bridge's own part (zero at once on arrival) is pinned without the bus above; here
+        # the router hop and this busy test process (five threads on the GIL) add to it.
         engaged_at = time.perf_counter()
         publish(estop_pub, EStop(time.time(), True, "test", "bus test"))
         _wait(lambda: not np.any(sent(group)), 1.0, "zero after e-stop")
         estop_latency = time.perf_counter() - engaged_at
-        assert estop_latency < PERIOD + 0.05, f"e-stop took {estop_latency * 1000:.1f} ms"
+        assert estop_latency < 0.1, f"e-stop took {estop_latency * 1000:.1f} ms"
         for _ in range(20):  # commands keep coming: the latch holds
             assert not np.any(sent(group))
             time.sleep(0.01)

@@ -99,6 +99,23 @@ def test_action_dimension() -> None:
     assert ts.state("R1") == ts.state("R1", "unloaded")  # the initial load
 
 
+def test_edges_lookup_agrees_with_the_csr_and_names_a_missing_transition() -> None:
+    for ts in (
+        build_transition_system(scenario_from_yaml(PICK_AND_PLACE)),
+        build_transition_system(grid_scenario(4, 5, "[]<> R9", diagonal=True, blocked=["R7"])),
+    ):
+        edges = edge_set(ts)
+        pairs = list(edges)
+        found = ts.edges([x for x, _ in pairs], [y for _, y in pairs])
+        assert found.weights.tolist() == [edges[e][0] for e in pairs]
+        assert found.actions.tolist() == [edges[e][1] for e in pairs]
+    ts = build_transition_system(scenario_from_yaml(PICK_AND_PLACE))
+    r1, r2, r6 = ts.state("R1"), ts.state("R2"), ts.state("R6")
+    with pytest.raises(PlanningError, match="no transition R1/unloaded -> R6/unloaded"):
+        ts.edges([r1, r1], [r2, r6])
+    assert ts.edges([], []).weights.size == 0
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_product_matches_networkx_oracle(seed: int) -> None:
     rng = np.random.default_rng(seed)
