@@ -394,8 +394,15 @@ class Coordination:
         in each start+goal box), then hold until the blocker is out of range for
         `REFUGE_HOLD` s; then re-plan the task from there."""
         here = self.ws.region_at(obs.pose[0], obs.pose[1])
-        if self._refuge and here == self._refuge[0] and len(self._refuge) > 1:
-            self._refuge.pop(0)
+        if here in self._refuge:  # on the route (perhaps ahead of it): the rest remains
+            del self._refuge[: min(self._refuge.index(here) + 1, len(self._refuge) - 1)]
+        elif here is None or not self.ws.adjacent(here, self._refuge[0]):
+            # Moved off the route (a person drove it away): the refuge no longer leads
+            # anywhere from here, so the task is re-planned from where the robot is.
+            self._refuge = []
+            self._finish_path()
+            self.emit("replan", reason="off the refuge route", **latency(self.ex.last_replan_ms))
+            return _NAVIGATE
         if here == self._refuge[-1] and self._blocker_passed(obs, active, t):
             if self._clear_since is None:
                 self._clear_since = t

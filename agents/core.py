@@ -301,6 +301,16 @@ class AgentCore:
             self._step_revision = -1
             self._step_start = self.region
         goal = ex.goal if detour is None else detour
+        off = goal != self.region and not self.ws.adjacent(self.region, goal)
+        if off and (detour is not None or not self.ws.adjacent(self._step_start, goal)):
+            # Not where the step assumed (driven by hand, pushed): a goal that shares no
+            # edge with this region has no safe box, so re-plan from here instead.
+            self.replan_now()
+            self._step_revision, self._step_start = ex.revision, self.region
+            goal = ex.goal
+            if goal != self.region and not self.ws.adjacent(self.region, goal):
+                self._emit("fault", what="no plan step from here", region=self.region)
+                return _ZERO, "stop", ()
         start = self._step_start if self.ws.adjacent(self._step_start, goal) else self.region
         key = (start, goal)
         if key != self._nav_key:

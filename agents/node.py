@@ -240,6 +240,7 @@ class AgentNode:
     def run(self, stop: threading.Event, store: StateStore | None = None) -> None:
         period = 1.0 / self.scenario.control.rate
         saved = None
+        failure = ""
         next_tick = self.clock.now()
         next_report = next_tick + 1.0
         pose_period = 1.0 / self.scenario.sim.rate
@@ -254,11 +255,16 @@ class AgentNode:
             t0 = time.perf_counter()
             try:
                 out = self.core.step(obs)
-            except Exception:  # the core must never take the robot down uncontrolled
-                log.exception("control tick failed; stopping the robot")
+            except Exception as exc:  # the core must never take the robot down uncontrolled
+                error = f"{type(exc).__name__}: {exc}"[:200]
+                if error != failure:  # once per distinct failure, not at 10 Hz
+                    failure = error
+                    log.exception("control tick failed; stopping the robot")
+                    self._event(now, "fault", {"what": "control tick failed", "error": error})
                 self.stop_robot()
                 next_tick += period
                 continue
+            failure = ""
             self.publish(now, out, obs.pose)
             if store is not None:
                 ex = self.core.executive

@@ -11,9 +11,9 @@ Prints readable lines, then one JSON line with every figure. Scenarios (built in
 
 Timings are medians over ``--repeat`` runs [ms]; "end to end" is task parsing, the Büchi
 automaton, the wFTS, the product, F*, V and the plan. The naive planner (networkx product
-over all pairs, one Dijkstra per reachable accepting state) runs once per case (skipped at
-100 x 100 with ``--quick``). Incremental repair: random blocks/unblocks at 100 x 100, each
-checked against a full rebuild.
+over all pairs, one Dijkstra per reachable accepting state) is timed the same way over 3
+runs (1 with ``--quick``, which also skips it at 100 x 100). Incremental repair: random
+blocks/unblocks at 100 x 100, each checked against a full rebuild.
 """
 
 from __future__ import annotations
@@ -226,6 +226,7 @@ def incremental_case(n: int, steps: int, seed: int) -> dict[str, Any]:
         "changes": len(repair_ms),
         "repair_ms": summary(repair_ms),
         "plan_repair_ms": summary(plan_ms),
+        "repair_and_plan_ms": summary([a + b for a, b in zip(repair_ms, plan_ms, strict=True)]),
         "full_rebuild_ms": summary(full_ms),
         "replans": replans,
         "unsatisfiable": unsat,
@@ -338,7 +339,8 @@ def main() -> int:
     print(
         f"    one-time prepare {inc['prepare_ms']} ms; {inc['changes']} changes: F*+V repair "
         f"{inc['repair_ms']}, plan repair "
-        f"{inc['plan_repair_ms']} ({inc['replans']} replans), full rebuild "
+        f"{inc['plan_repair_ms']} ({inc['replans']} replans), both {inc['repair_and_plan_ms']}, "
+        f"full rebuild of F*+V "
         f"{inc['full_rebuild_ms']}, fallbacks {inc['fallbacks']}; all equal to a rebuild"
     )
 

@@ -95,3 +95,34 @@ def test_highest_priority_robot_moves_freely() -> None:
     core = AgentCore(scenario, "a")
     out = core.step(Observation(0.0, (0.0, 0.0, 0.0), (b,)))
     assert out.mode in ("local", "replan")
+
+
+def test_a_robot_driven_off_its_refuge_route_replans_from_where_it_is() -> None:
+    # Regression (exp3 run): a person drove a yielding robot away from its refuge route;
+    # the refuge's next region then shared no edge with the robot's, and every tick failed.
+    scenario = load_scenario("corridor_swap")
+    lock = LockstepRun(scenario)
+    yields: list[Event] = []
+
+    def sink(key, msg):
+        if isinstance(msg, Event) and msg.kind == "deadlock" and msg.data["action"] == "yield":
+            yields.append(msg)
+
+    while not yields and lock.world.t < 60.0:
+        lock.step(sink)
+    assert yields, "the corridor swap should make a robot yield"
+    core = lock.cores[yields[0].source]
+    assert core.coord._refuge and core.region == "R12"  # route R11 -> bay R4
+    t = lock.world.t
+    x, y, _ = lock.world.true_pose(core.id)
+    events = []
+    while x < 2.2:  # the human drives it east into R13, away from the route
+        x, y, t = x + 0.03, y + 0.3 * (0.0 - y), t + 0.1
+        out = core.step(Observation(t, (x, y, 0.0), teleop=(0.3, 0.0, 0.0)))
+        events += out.events
+    assert core.region == "R13"
+    assert any(e.kind == "replan" and e.data["reason"] == "off the refuge route" for e in events)
+    assert not core.coord._refuge
+    out = core.step(Observation(t + 0.1, (x, y, 0.0)))  # the human lets go
+    assert out.mode == "navigate" and out.vx > 0.05  # on to its goal R14, east
+    assert not any(e.kind == "fault" for e in [*events, *out.events])

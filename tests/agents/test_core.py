@@ -100,6 +100,40 @@ def test_a_deviation_replans_from_the_tracked_belief() -> None:
     assert core.executive.goal in ("R14", "R7")
 
 
+def test_a_jump_anywhere_never_breaks_the_tick() -> None:
+    """Carried (or mis-tracked) into any region, mid-step or mid-detour: the tick never
+    raises; the robot drives on from there within its limits, or stops with a fault."""
+    scenario = load_scenario("exp1_local")
+    ws = scenario.workspace
+    limits = scenario.robot("rosie0").params
+    for region in ws.free_regions:
+        core = AgentCore(scenario, "rosie0", timer=lambda: 0.0)
+        core.step(Observation(0.0, (*ws.center("R7"), 0.0)))
+        core.step(Observation(0.1, (ws.center("R7")[0] + 0.4, ws.center("R7")[1], 0.0)))
+        out = core.step(Observation(0.2, (*ws.center(region), 0.0)))
+        assert abs(out.vx) <= limits.v_max + 1e-9 and abs(out.vy) <= limits.v_max + 1e-9
+        faults = [e for e in out.events if e.kind == "fault"]
+        assert out.source != "stop" or faults, region
+        out = core.step(Observation(0.3, (*ws.center(region), 0.0)))
+        assert out.mode != "fault" or faults, region
+
+
+def test_a_detour_that_shares_no_edge_is_replaced_by_a_replan(monkeypatch) -> None:
+    """A coordination detour the robot cannot drive to directly (no shared edge, so no
+    safe box) never reaches the MPC: the core re-plans from where the robot is."""
+    from agents.coordination import Decision
+
+    scenario = load_scenario("exp1_local")
+    ws = scenario.workspace
+    core = AgentCore(scenario, "rosie0", timer=lambda: 0.0)
+    core.step(Observation(0.0, (*ws.center("R7"), 0.0)))
+    monkeypatch.setattr(core.coord, "step", lambda obs, bodies: Decision(None, "yield", goal="R20"))
+    out = core.step(Observation(0.1, (*ws.center("R7"), 0.0)))
+    assert any(e.kind == "replan" for e in out.events)
+    assert out.source == "auto" and math.hypot(out.vx, out.vy) > 0.05  # on with the plan
+    assert not any(e.kind == "fault" for e in out.events)
+
+
 def test_entering_a_forbidden_region_is_a_fault_stop() -> None:
     scenario = load_scenario("exp2_local")
     core = AgentCore(scenario, "rosie1")  # [] !R20, starts in R13
