@@ -161,17 +161,14 @@ def make_plan(
         xs, ys = walk[:-1], walk[1:]
         found = ts.edges(xs, ys)
         y_arr = np.asarray(ys, dtype=np.int64)
-        numbers = (ts.region_of[y_arr] + 1).tolist()
+        regions = [f"R{n}" for n in (ts.region_of[y_arr] + 1).tolist()]
         loads = [ts.loads[i] for i in ts.load_of[y_arr].tolist()] if ts.loads else [None] * len(ys)
         names = ts.action_names
-        out = []
-        for x, y, w, a, n, load in zip(
-            xs, ys, found.weights.tolist(), found.actions.tolist(), numbers, loads, strict=True
-        ):
-            move = "stay" if x == y else f"goto_R{n}"
-            action = names[a] if a != NO_ACTION else move
-            out.append(PlanStep(action, f"R{n}", load, w))
-        return tuple(out)
+        actions = [
+            names[a] if a != NO_ACTION else "stay" if x == y else "goto_" + r
+            for x, y, a, r in zip(xs, ys, found.actions.tolist(), regions, strict=True)
+        ]
+        return tuple(map(PlanStep, actions, regions, loads, found.weights.tolist()))
 
     prefix_steps = steps(p)
     suffix_steps = steps([p[-1], *c])

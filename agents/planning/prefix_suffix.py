@@ -256,11 +256,9 @@ def _path_forward(nxt: np.ndarray, node: int) -> list[int]:
 
 def _follow(links: np.ndarray, node: int) -> list[int]:
     path = [node]
-    if links[node] < 0:
-        return path
-    links_l = links.tolist()
-    nxt = links_l[node]
+    item = links.item  # a path is short next to the array: no conversion of all of it
+    nxt = item(node)
     while nxt >= 0:
         path.append(nxt)
-        nxt = links_l[nxt]
+        nxt = item(nxt)
     return path
