@@ -6,12 +6,15 @@ back from a recording); `summary()` returns::
 
     {"scenario", "duration", "collisions",
      "min_distance": {"robot_robot", "robot_human"},
-     "robots": {"<id>": {"visits": {"<region>": n}, "suffix_cycles": n, "conflicts": n,
-                         "replans": n, "replan_ms": {"p50", "p99", "max"}, "violations": n,
+     "robots": {"<id>": {"visits": {"<region>": n}, "dwell_s": {"<region>": s},
+                         "suffix_cycles": n, "conflicts": n, "replans": n,
+                         "replan_ms": {"p50", "p99", "max"}, "violations": n,
                          "deadlocks": n}}}
 
 Region visits and task violations are computed independently of what the agents claim:
-from the mocap poses (region entered = the region of the pose changed) and, for violations,
+from the mocap poses (region entered = the region of the pose changed; ``dwell_s``: the time
+[s] spent in each region, start included, which shows how long a robot whose plan parks it
+in its goal -- suffix ``[R26, R26]`` -- kept it covered) and, for violations,
 by running the robot's own Büchi automaton on the observed region trace (`TaskMonitor`):
 every entry after which no accepting run remains possible counts as one violation (entering
 R20 under ``[] !R20``). Collisions are the simulator's (it knows the true poses).
@@ -36,6 +39,9 @@ __all__ = ["RobotMetrics", "RunMetrics", "percentiles"]
 PAIR_WINDOW = 0.05
 """[s] two poses closer in time than this are compared for the least distance."""
 
+DWELL_GAP = 0.5
+"""[s] a longer gap between two tracked poses (a dropout) is not counted as dwell time."""
+
 
 def percentiles(values: list[float]) -> dict[str, float | None]:
     """p50, p99 and max of a list (None when empty)."""
@@ -55,6 +61,9 @@ class RobotMetrics:
 
     region: str | None = None
     visits: Counter[str] = field(default_factory=Counter)
+    dwell: Counter[str] = field(default_factory=Counter)
+    """[s] time in each region."""
+    last_pose_t: float | None = None
     suffix_cycles: int = 0
     conflicts: int = 0
     replans: int = 0
@@ -67,6 +76,9 @@ class RobotMetrics:
     def as_dict(self) -> dict[str, Any]:
         return {
             "visits": dict(sorted(self.visits.items(), key=lambda kv: int(kv[0][1:]))),
+            "dwell_s": {
+                r: round(v, 1) for r, v in sorted(self.dwell.items(), key=lambda kv: int(kv[0][1:]))
+            },
             "suffix_cycles": self.suffix_cycles,
             "conflicts": self.conflicts,
             "replans": self.replans,
@@ -143,6 +155,11 @@ class RunMetrics:
         robot = self.robots.get(body)
         if robot is None:
             return
+        if robot.region is not None and robot.last_pose_t is not None:
+            gap = pose.t - robot.last_pose_t
+            if 0.0 < gap <= DWELL_GAP:
+                robot.dwell[robot.region] += gap
+        robot.last_pose_t = pose.t
         region = self.scenario.workspace.region_at(pose.x, pose.y)
         if region is not None and region != robot.region:
             if robot.region is not None:  # the start region is not a visit

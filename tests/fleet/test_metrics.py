@@ -30,6 +30,16 @@ def test_visits_count_entries_not_the_start() -> None:
     assert m.robots["rosie0"].region == "R8"
 
 
+def test_dwell_is_the_time_in_each_region_without_dropout_gaps() -> None:
+    m = RunMetrics(load_scenario("exp2_local"))
+    # rosie1 starts in R13 (-2, 0), drives into R19 (-2, 1) and parks there.
+    t = feed_path(m, "rosie1", [(-2, 0), (-2, 0.2), (-2, 1), (-2, 1), (-2, 1)])
+    m.feed(keys.mocap("fleet", "rosie1"), Pose(t, "rosie1", float("nan"), 0, 0, tracked=False))
+    feed_path(m, "rosie1", [(-2, 1), (-2, 1.1)], t0=t + 2.0)  # 2 s untracked: not counted
+    dwell = m.summary()["robots"]["rosie1"]["dwell_s"]
+    assert dwell == {"R13": 0.2, "R19": 0.3}
+
+
 def test_entering_a_forbidden_region_counts_violations() -> None:
     scenario = load_scenario("exp2_local")
     m = RunMetrics(scenario, TaskMonitor.for_robot)
