@@ -159,15 +159,23 @@ def _single_accepting(field: PotentialField, src: np.ndarray, f: int, gamma: flo
     around = field.forward.data[lo:hi] + V[succ]  # f -> h -> ... -> f
     cyc_f = float(around.min())
     best_ub = d0f + gamma * cyc_f
-    df, pf = dijkstra(
-        field.forward, directed=True, indices=f, limit=best_ub / gamma, return_predecessors=True
-    )
-    cost_after = gamma * (V + df)  # entering at c: the cycle c -> f -> c
-    cost_after[f] = gamma * cyc_f
     floor_at = gamma * cyc_f
     step = float(p.ts.weights.max()) if p.ts.num_edges else 1.0
     radius = min(d0f, 8.0 * max(step, 1e-9))
+    searched = -np.inf
     while True:
+        # An entry c within `radius` of the start beats the entry at f only if
+        # d(f, c) < best_ub / gamma - V(c) - d(P0, c) / gamma, and V(c) >= d0f - d(P0, c)
+        # (triangle inequality): the search from f needs no farther than `reach`.
+        reach = min(best_ub / gamma, best_ub / gamma - d0f + max(0.0, radius * (1 - 1 / gamma)))
+        reach = max(0.0, reach) * (1 + 1e-9) + 1e-9
+        if reach > searched:
+            df, pf = dijkstra(
+                field.forward, directed=True, indices=f, limit=reach, return_predecessors=True
+            )
+            cost_after = gamma * (V + df)  # entering at c: the cycle c -> f -> c
+            cost_after[f] = floor_at
+            searched = reach
         dist0, pred0, _ = dijkstra(
             field.forward,
             directed=True,

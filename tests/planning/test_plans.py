@@ -145,6 +145,30 @@ def test_optimal_against_brute_force_on_the_product(seed: int) -> None:
     assert lasso.cycle[-1] == lasso.prefix[-1]
 
 
+def test_optimal_against_brute_force_when_the_goals_are_far() -> None:
+    """Starts farther from F* than the first prefix search radius: the bound on the search
+    from the accepting state (an entry near the start has V >= d(P0, f) - d(P0, c)) must
+    never cut off the optimal entry."""
+    far = 0
+    for seed in range(30):
+        rng = np.random.default_rng(5000 + seed)
+        rows, cols = ((5, 14), (3, 20), (8, 9))[seed % 3]
+        blocked, labels = random_grid(rng, rows, cols, int(rng.integers(0, 8)))
+        gamma = (10.0, 1.0, 0.5, 2.5, 0.2, 30.0)[seed % 6]
+        sc = grid_scenario(
+            rows, cols, RANDOM_TASKS[seed % len(RANDOM_TASKS)], labels=labels,
+            blocked=blocked, gamma=gamma, diagonal=seed % 4 == 0,
+        )  # fmt: skip
+        planner = RobotPlanner.from_scenario(sc, "r0")
+        graph, init = oracle_product(planner.ts, planner.nba, planner.product.start)
+        want = oracle_cost(graph, init, lambda n, p=planner: n[1] in p.nba.accepting, gamma)
+        if math.isinf(want):
+            continue
+        assert planner.plan().lasso.cost == pytest.approx(want), seed
+        far += planner.V[planner.product.initial].min() > 8.0
+    assert far >= 3  # the case this test is about did occur
+
+
 @pytest.mark.parametrize("seed", range(14))
 def test_optimal_against_brute_force_over_region_lassos(seed: int) -> None:
     """On tiny grids, no lasso of regions (prefix <= 3 steps, cycle <= 5) that satisfies the
