@@ -246,21 +246,17 @@ def transition_system(
         target = target.reshape(n_regions, n_loads)[free_idx]
         return target, ws.cell * (math.sqrt(2.0) if dr and dc else 1.0)
 
-    slots, slot_w, slot_a = [], [], []
-    for dr, dc in before:
-        t, w = move_slot(dr, dc)
-        slots.append(t)
-        slot_w.append(np.full(t.shape, w))
-        slot_a.append(np.full(t.shape, NO_ACTION))
+    moves_before = [move_slot(dr, dc) for dr, dc in before]
     here = np.arange(n_states).reshape(n_free, n_loads)
     mid = np.full((n_free, n_loads, n_loads), -1, dtype=np.int64)
-    mid_w = np.zeros((n_free, n_loads, n_loads))
-    mid_a = np.full((n_free, n_loads, n_loads), NO_ACTION, dtype=np.int64)
     li = np.arange(n_loads)
     mid[:, li, li] = here  # the stay, weight 0
+    mid_w = mid_a = None  # the middle columns' own weights and actions, with actions only
     action_names: tuple[str, ...] = ()
     initial_load = 0
     if actions is not None:
+        mid_w = np.zeros((n_free, n_loads, n_loads))
+        mid_a = np.full((n_free, n_loads, n_loads), NO_ACTION, dtype=np.int64)
         action_names = tuple(a.name for a in actions.actions)
         initial_load = loads.index(actions.initial)
         slot_of_region = np.full(n_regions, -1, dtype=np.int64)
@@ -274,20 +270,29 @@ def transition_system(
                 mid[sl, lf, lt] = here[sl, lt]
                 mid_w[sl, lf, lt] = a.cost
                 mid_a[sl, lf, lt] = k
-    table = [s_[:, :, None] for s_ in slots] + [mid]
-    table_w = [w_[:, :, None] for w_ in slot_w] + [mid_w]
-    table_a = [a_[:, :, None] for a_ in slot_a] + [mid_a]
-    for dr, dc in after:
-        t, w = move_slot(dr, dc)
-        table.append(t[:, :, None])
-        table_w.append(np.full((*t.shape, 1), w))
-        table_a.append(np.full((*t.shape, 1), NO_ACTION))
-    full = np.concatenate(table, axis=2).reshape(n_states, -1)
-    full_w = np.concatenate(table_w, axis=2).reshape(n_states, -1)
-    full_a = np.concatenate(table_a, axis=2).reshape(n_states, -1)
+    moves_after = [move_slot(dr, dc) for dr, dc in after]
+    table = [t[:, :, None] for t, _ in moves_before] + [mid]
+    table += [t[:, :, None] for t, _ in moves_after]
+    full = np.concatenate(table, axis=2)  # (state slot, load, column)
     present = full >= 0
+    # A move's weight is its direction's, so weights and actions go by column; only the
+    # middle columns (the stays and the actions) differ per state.
+    col_w = np.array([w for _, w in moves_before] + [0.0] * n_loads + [w for _, w in moves_after])
+    if mid_w is None:
+        weights = np.broadcast_to(col_w, full.shape)[present]
+        action = np.full(weights.shape, NO_ACTION, dtype=np.int64)
+    else:
+        mid_cols = slice(len(moves_before), len(moves_before) + n_loads)
+        full_w = np.repeat(col_w[None, None, :], n_free * n_loads, axis=0).reshape(full.shape)
+        full_w[:, :, mid_cols] = mid_w
+        full_a = np.full(full.shape, NO_ACTION, dtype=np.int64)
+        full_a[:, :, mid_cols] = mid_a
+        weights, action = full_w[present], full_a[present]
+    # Row pointers: the running count of present slots at the end of each state's row (a
+    # flat cumsum is far cheaper than counting along the short last axis).
     indptr = np.zeros(n_states + 1, dtype=np.int64)
-    np.cumsum(present.sum(axis=1), out=indptr[1:])
+    running = np.cumsum(present.ravel())
+    indptr[1:] = running[full.shape[2] - 1 :: full.shape[2]]
     return TransitionSystem(
         workspace=ws,
         loads=loads,
@@ -297,8 +302,8 @@ def transition_system(
         state_of=state_of,
         indptr=indptr,
         indices=full[present],
-        weights=full_w[present].astype(np.float64),
-        action=full_a[present],
+        weights=weights.astype(np.float64, copy=False),
+        action=action,
         initial_load=initial_load,
         diagonal=diagonal,
     )
