@@ -414,6 +414,13 @@ class Coordination:
             self._clear_since = None
         return Decision(None, "yield", goal=self._refuge[0])
 
+    def abandon(self) -> None:
+        """Forget the local path and the refuge: a person drove the robot, so they no longer
+        start from where it is. A conflict still in range is planned for again from here."""
+        self.path = None
+        self._refuge = []
+        self._pending = True
+
     def _start(self, path: LocalPath, kind: str) -> None:
         self.path = path
         self.last_path = path

@@ -201,6 +201,12 @@ class AgentCore:
         if self.executive.belief.violated:
             return self._stop("fault", region, reason="task violated")
         self._advance_steps(obs.t, x, y)
+        if obs.teleop is None and self._driven:
+            # The human let go: re-plan from where the robot is (issue 7); local paths and
+            # refuges made before the takeover start elsewhere.
+            self._driven = False
+            self.coord.abandon()
+            self.replan_now()
         bodies = self.bodies_in_range(obs.pose, obs.others)
         decision = self.coord.step(obs, bodies)
         if decision.command is None:
@@ -211,9 +217,6 @@ class AgentCore:
         if obs.teleop is not None:
             cmd, source = self._mix(obs, cmd)
             mode = "teleop"
-        elif self._driven:
-            self._driven = False
-            self.replan_now()  # the human let go: re-plan from where the robot is (issue 7)
         # Every command passes the hard filter, whoever produced it: it saturates to the
         # input box and keeps the safe distance to every body in range.
         cmd = self._filter(obs.pose, cmd, bodies)

@@ -85,13 +85,17 @@ def crossed_cells(
     # Each step moves one row or column (or both) toward the end cell: this bounds the loop
     # even if rounding makes a crossing time land a hair beyond 1.
     for _ in range(abs(end_row - row) + abs(end_col - col)):
-        if abs(t_max_x - t_max_y) <= tol:
+        # Never past the end cell's row or column: an end point exactly on a line the
+        # segment reaches moving down or left still lies in the cell above or right of it
+        # (cells are closed at their lower edges), so that line is touched, not crossed.
+        row_done, col_done = row == end_row, col == end_col
+        if not (row_done or col_done) and abs(t_max_x - t_max_y) <= tol:
             col += step_c
             row += step_r
             t_max_x += t_delta_x
             t_max_y += t_delta_y
             out.append(Crossing(row, col, True))
-        elif t_max_x < t_max_y:
+        elif row_done or (not col_done and t_max_x < t_max_y):
             col += step_c
             t_max_x += t_delta_x
             out.append(Crossing(row, col, False))

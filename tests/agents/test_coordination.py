@@ -126,3 +126,22 @@ def test_a_robot_driven_off_its_refuge_route_replans_from_where_it_is() -> None:
     out = core.step(Observation(t + 0.1, (x, y, 0.0)))  # the human lets go
     assert out.mode == "navigate" and out.vx > 0.05  # on to its goal R14, east
     assert not any(e.kind == "fault" for e in [*events, *out.events])
+
+
+def test_a_local_path_from_before_a_takeover_is_dropped_when_the_human_lets_go() -> None:
+    # A local path starts where the robot was; after a person drove it elsewhere, tracking
+    # it would pull the robot straight back across whatever lies between.
+    scenario = load_scenario("corridor_swap")
+    lock = LockstepRun(scenario)
+    core = lock.cores["b"]
+    while core.coord.path is None and lock.world.t < 40.0:
+        lock.step(lambda key, msg: None)
+    assert core.coord.path is not None, "b should plan a local path around a"
+    x, y, theta = lock.world.true_pose("b")
+    t = lock.world.t
+    for _ in range(10):  # 0.5 m east in 1 s, well within the path's duration
+        x, t = x + 0.05, t + 0.1
+        core.step(Observation(t, (x, y, theta), teleop=(0.5, 0.0, 0.0)))
+    out = core.step(Observation(t + 0.1, (x, y, theta)))  # let go
+    assert core.coord.path is None or core.coord.path.t0 > t  # none, or a new one from here
+    assert any(e.kind == "replan" and e.data["reason"] == "requested" for e in out.events)

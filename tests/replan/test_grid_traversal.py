@@ -115,3 +115,15 @@ def test_a_long_diagonal_crosses_one_cell_per_row_and_column_line() -> None:
     steps = crossed_cells(-2.3, -2.1, 3.2, 2.2, X0, Y0, CELL)
     assert len(steps) == 9 and not any(s.corner for s in steps)
     assert (steps[-1].row, steps[-1].col) == (4, 5)
+
+
+def test_an_end_point_on_a_corner_reached_moving_down_stays_in_its_own_cell() -> None:
+    # Found by hypothesis: (0, 2) -> (1.5, 1.5) reaches the corner at (1.5, 1.5) at its very
+    # end; that point is in the cell above and right of the corner (lower edges are closed),
+    # so the walk must end there, not one row below.
+    steps = crossed_cells(0.0, 2.0, 1.5, 1.5, X0, Y0, CELL)
+    assert steps == [Crossing(4, 3, False), Crossing(4, 4, False)]
+    assert cell_of_point(1.5, 1.5, X0, Y0, CELL) == (4, 4)
+    # Moving down onto a horizontal line, and left onto a vertical one.
+    assert crossed_cells(0.0, 2.0, 1.0, 1.5, X0, Y0, CELL)[-1][:2] == (4, 3)
+    assert crossed_cells(1.0, 2.0, -0.5, 1.8, X0, Y0, CELL)[-1][:2] == (4, 2)
