@@ -40,7 +40,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.planning.planner import RobotPlanner
-from agents.planning.tracking import Belief
 from agents.replan.local_trajectory import LocalTrajectory, ReplanStatus
 from agents.replan.obstacles import (
     MovingDisc,
@@ -53,22 +52,6 @@ from protocol.scenario import Scenario, load_scenario
 
 SCENARIOS = ("exp1_local", "exp2_local")
 OBSTACLE_COUNTS = (1, 3, 6)
-
-
-def random_belief(planner: RobotPlanner, rng: np.random.Generator, steps: int) -> Belief:
-    """A random walk of region entries from the start that keeps the belief live."""
-    ws = planner.ts.workspace
-    b = planner.initial_belief()
-    for _ in range(steps):
-        options = []
-        for r in ws.neighbours(b.region):
-            nb = planner.advance(b, r)
-            if nb.states and planner.potential(r, nb.states) < math.inf:
-                options.append(nb)
-        if not options:
-            break
-        b = options[int(rng.integers(len(options)))]
-    return b
 
 
 def random_obstacles(
@@ -153,7 +136,7 @@ def run(trials: int, seed: int) -> dict[str, Any]:
         rec = {m: ([], [], [], []) for m in ("biased", "uniform")}
         for trial in range(trials):
             sc, planner, solvers = cases[trial % len(cases)]
-            belief = random_belief(planner, rng, int(rng.integers(0, 12)))
+            belief = planner.random_live_walk(rng, int(rng.integers(0, 12)))
             bx0, by0, bx1, by1 = sc.workspace.box(belief.region)
             x = rng.uniform(bx0 + 0.05, bx1 - 0.05)
             y = rng.uniform(by0 + 0.05, by1 - 0.05)

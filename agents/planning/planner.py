@@ -179,6 +179,22 @@ class RobotPlanner:
             states = self.nba.step(belief.states, letter)
         return liveness.potential_of(self.product, self.V, x, states) < math.inf
 
+    def random_live_walk(self, rng: np.random.Generator, steps: int) -> Belief:
+        """The belief after up to ``steps`` random entries into neighbouring regions from the
+        start, each keeping ``V < inf`` (a reachable task state, for tests and benchmarks)."""
+        ws = self.ts.workspace
+        belief = self.initial_belief()
+        for _ in range(steps):
+            options = []
+            for region in ws.neighbours(belief.region):
+                nxt = self.advance(belief, region)
+                if nxt.states and self.potential(region, nxt.states) < math.inf:
+                    options.append(nxt)
+            if not options:
+                break
+            belief = options[int(rng.integers(len(options)))]
+        return belief
+
     def trap_mask(self, belief: Belief) -> np.ndarray:
         """``(num_regions,)`` bool over the workspace regions (row-major): regions whose
         entry from ``belief`` would leave no live product state (see `liveness.trap_mask`).

@@ -180,16 +180,18 @@ class MotionChecker:
         key = (bid, idx)
         out = self._steps.get(key)
         if out is None:
-            out = -1
-            if idx not in self.blocked:
-                try:
-                    nxt = self.planner.advance(self.beliefs[bid], self.names[idx])
-                except TrackingError:
-                    nxt = None
-                if nxt is not None and self.live(nxt):
-                    out = self.intern(nxt)
+            out = -1 if idx in self.blocked else self._enter(bid, idx)
             self._steps[key] = out
         return out
+
+    def _enter(self, bid: int, idx: int) -> int:
+        """Belief id after the tracker sees region ``idx`` from belief ``bid`` (a diagonal
+        entry is its union), or -1 when that is untrackable or leaves nothing live."""
+        try:
+            nxt = self.planner.advance(self.beliefs[bid], self.names[idx])
+        except TrackingError:
+            return -1
+        return self.intern(nxt) if self.live(nxt) else -1
 
     def _corner(self, bid: int, prev: int, idx: int) -> int:
         """Belief id after passing diagonally from ``prev`` to ``idx`` through their shared
@@ -198,22 +200,13 @@ class MotionChecker:
         key = (bid, prev, idx)
         out = self._corners.get(key)
         if out is None:
-            out = -1
             pr, pc = divmod(prev, self.cols)
             r, c = divmod(idx, self.cols)
-            ok = True
-            for via in (pr * self.cols + c, r * self.cols + pc):
-                b = self._step(bid, via)
-                if b < 0 or self._step(b, idx) < 0:
-                    ok = False
-                    break
-            if ok:
-                try:
-                    nxt = self.planner.advance(self.beliefs[bid], self.names[idx])
-                except TrackingError:
-                    nxt = None
-                if nxt is not None and self.live(nxt):
-                    out = self.intern(nxt)
+            sides = (pr * self.cols + c, r * self.cols + pc)
+            through = all(
+                (b := self._step(bid, via)) >= 0 and self._step(b, idx) >= 0 for via in sides
+            )
+            out = self._enter(bid, idx) if through else -1
             self._corners[key] = out
         return out
 

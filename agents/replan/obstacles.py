@@ -44,6 +44,7 @@ from typing import Protocol
 
 import numpy as np
 
+from agents.replan.conflict import Positioned
 from agents.replan.errors import ReplanInputError
 from protocol.scenario import ReplanParams, RobotParams, SafetyParams
 
@@ -175,17 +176,11 @@ def predicted_disc(
     return MovingDisc(x, y, clearance, vx, vy, growth, horizon, id=id)
 
 
-class BodyLike(Protocol):
+class BodyLike(Positioned, Protocol):
     """A perceived body as the agent core has it (`agents.core.Other`): id, world position
     [m] and velocity estimate [m/s], disc radius [m], whether it is a person, and whether
     mocap tracks it now (false: its last known position)."""
 
-    @property
-    def id(self) -> str: ...
-    @property
-    def x(self) -> float: ...
-    @property
-    def y(self) -> float: ...
     @property
     def vx(self) -> float: ...
     @property

@@ -19,9 +19,12 @@ import numpy as np
 import yaml
 
 from agents.planning.buchi import Buchi, guard_holds
+from agents.planning.ltl import parse_task
 from agents.planning.plan import Plan
 from agents.planning.planner import RobotPlanner
-from agents.planning.transition_system import TransitionSystem
+from agents.planning.product import Product, build_product
+from agents.planning.transition_system import TransitionSystem, build_transition_system
+from agents.planning.translation import translate
 from protocol.scenario import Scenario, parse_scenario
 
 # -- LTL parsing ----------------------------------------------------------------------------
@@ -348,3 +351,35 @@ __all__ = [
     "region_lassos",
     "scenario_from_yaml",
 ]
+
+
+@dataclass(frozen=True)
+class RandomProduct:
+    """A product on a random 3 x 4 grid and task, with its independent networkx oracle."""
+
+    ts: TransitionSystem
+    nba: Buchi
+    start: int
+    product: Product
+    graph: nx.DiGraph
+    initial: list
+    pid: dict[tuple[int, int], int]
+    """``(wFTS state, Büchi state)`` -> our product state id."""
+
+
+def random_product(seed: int) -> RandomProduct:
+    """`RandomProduct` for ``seed``: random blocked regions and labels, a task of
+    `RANDOM_TASKS`, the robot starting in R1."""
+    rng = np.random.default_rng(seed)
+    blocked, labels = random_grid(rng, 3, 4, int(rng.integers(0, 3)))
+    task = RANDOM_TASKS[int(rng.integers(len(RANDOM_TASKS)))]
+    sc = grid_scenario(3, 4, task, labels=labels, blocked=blocked)
+    ts = build_transition_system(sc)
+    nba = translate(parse_task(task, sc.propositions))
+    start = ts.state("R1")
+    product = build_product(ts, nba, start)
+    graph, initial = oracle_product(ts, nba, start)
+    pid = {
+        (int(product.ts_state[p]), int(product.nba_state[p])): p for p in range(product.num_states)
+    }
+    return RandomProduct(ts, nba, start, product, graph, initial, pid)

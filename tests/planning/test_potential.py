@@ -19,7 +19,7 @@ from agents.planning.product import build_product
 from agents.planning.transition_system import build_transition_system, transition_system
 from agents.planning.translation import translate
 from protocol.workspace import Workspace
-from tests.planning.conftest import RANDOM_TASKS, grid_scenario, oracle_product, random_grid
+from tests.planning.conftest import grid_scenario, random_product
 
 TRUE = ((0, 0),)
 
@@ -85,19 +85,9 @@ def test_dead_end_state_is_a_trap_not_a_crash() -> None:
 
 @pytest.mark.parametrize("seed", range(8))
 def test_fstar_and_potential_match_networkx(seed: int) -> None:
-    rng = np.random.default_rng(100 + seed)
-    blocked, labels = random_grid(rng, 3, 4, int(rng.integers(0, 3)))
-    task = RANDOM_TASKS[int(rng.integers(len(RANDOM_TASKS)))]
-    sc = grid_scenario(3, 4, task, labels=labels, blocked=blocked)
-    ts = build_transition_system(sc)
-    nba = translate(parse_task(task, sc.propositions))
-    start = ts.state("R1")
-    product = build_product(ts, nba, start)
+    case = random_product(100 + seed)
+    product, nba, graph, node = case.product, case.nba, case.graph, case.pid
     field = PotentialField(product)
-    graph, _ = oracle_product(ts, nba, start)
-    node = {
-        (int(product.ts_state[p]), int(product.nba_state[p])): p for p in range(product.num_states)
-    }
     on_cycle = {
         n
         for n in graph.nodes

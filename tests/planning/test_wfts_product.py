@@ -14,13 +14,7 @@ from agents.planning.product import build_product
 from agents.planning.transition_system import NO_ACTION, build_transition_system
 from agents.planning.translation import translate
 from protocol.scenario import load_scenario
-from tests.planning.conftest import (
-    RANDOM_TASKS,
-    grid_scenario,
-    oracle_product,
-    random_grid,
-    scenario_from_yaml,
-)
+from tests.planning.conftest import grid_scenario, random_product, scenario_from_yaml
 
 PICK_AND_PLACE = """
 name: pick-and-place
@@ -118,18 +112,8 @@ def test_edges_lookup_agrees_with_the_csr_and_names_a_missing_transition() -> No
 
 @pytest.mark.parametrize("seed", range(6))
 def test_product_matches_networkx_oracle(seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    blocked, labels = random_grid(rng, 3, 4, int(rng.integers(0, 3)))
-    task = RANDOM_TASKS[int(rng.integers(len(RANDOM_TASKS)))]
-    sc = grid_scenario(3, 4, task, labels=labels, blocked=blocked)
-    ts = build_transition_system(sc)
-    nba = translate(parse_task(task, sc.propositions))
-    start = ts.state("R1")
-    product = build_product(ts, nba, start)
-    graph, init = oracle_product(ts, nba, start)
-    ours = {
-        (int(product.ts_state[p]), int(product.nba_state[p])): p for p in range(product.num_states)
-    }
+    case = random_product(seed)
+    product, nba, graph, init, ours = case.product, case.nba, case.graph, case.initial, case.pid
     assert set(ours) == set(graph.nodes)  # exactly the forward-reachable pairs
     got = {}
     for p in range(product.num_states):

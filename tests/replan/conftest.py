@@ -56,22 +56,6 @@ def cases(exp1: Scenario, exp2: Scenario) -> list[tuple[Scenario, RobotPlanner, 
     return out
 
 
-def random_belief(planner: RobotPlanner, rng: np.random.Generator, steps: int) -> Belief:
-    """A random walk of region entries from the start keeping ``V < inf``."""
-    ws = planner.ts.workspace
-    b = planner.initial_belief()
-    for _ in range(steps):
-        options = []
-        for r in ws.neighbours(b.region):
-            nb = planner.advance(b, r)
-            if nb.states and planner.potential(r, nb.states) < math.inf:
-                options.append(nb)
-        if not options:
-            break
-        b = options[int(rng.integers(len(options)))]
-    return b
-
-
 def box_distance(box: Sequence[float], x: np.ndarray, y: np.ndarray) -> np.ndarray:
     dx = np.maximum(np.maximum(box[0] - x, x - box[2]), 0.0)
     dy = np.maximum(np.maximum(box[1] - y, y - box[3]), 0.0)

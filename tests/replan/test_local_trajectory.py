@@ -29,7 +29,6 @@ from protocol.kinematics import step_exact
 from protocol.scenario import Scenario, load_scenario
 from tests.replan.conftest import (
     box_distance,
-    random_belief,
     verify_path,
     wall_distance,
 )
@@ -142,7 +141,7 @@ def test_paths_never_leave_the_live_product_states(cases, trap_margin) -> None:
     found = exhausted = 0
     for trial in range(160):
         sc, planner, local = cases[trial % len(cases)]
-        belief = random_belief(planner, rng, int(rng.integers(0, 14)))
+        belief = planner.random_live_walk(rng, int(rng.integers(0, 14)))
         bias = 0.5 if trap_margin is None else 1.0
         x, y, th = _root(sc, planner, belief, rng, bias, local.params.trap_margin)
         t = float(rng.uniform(0.0, 50.0))
