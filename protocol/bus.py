@@ -169,7 +169,10 @@ def _endpoints(config: zenoh.Config, name: str) -> list[str]:
 
 
 def open_session(config: zenoh.Config) -> zenoh.Session:
-    """Open a session; `BusError` naming the endpoints when nothing answers."""
+    """Open a session; `BusError` naming the endpoints when nothing answers. Zenoh's own
+    log goes to standard output when ``RUST_LOG`` asks for it (e.g. ``RUST_LOG=zenoh=warn``:
+    links lost, leases expired)."""
+    zenoh.try_init_log_from_env()
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:

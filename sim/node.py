@@ -6,8 +6,7 @@ and publishes what the Qualisys system would: every step one frame holding every
 (for tools, the recorder and the figures), plus the simulated clock on ``<ns>/clock``,
 optionally ``--speed K`` times faster than real time. Like the HEBI bridge it stops a
 robot whose command is older than ``sim.watchdog`` and every robot while the e-stop is
-engaged. Collisions are published as
-events of the robots involved.
+engaged. Collisions and watchdog stops are published as events of the robots involved.
 
 Commands are checked before use: the message's robot must match its key and be known,
 its time must be neither stale nor in the future; rejections are counted per key and
@@ -239,6 +238,16 @@ class SimNode:
                         ),
                     )
 
+    def report_watchdog_stops(self) -> None:
+        """A ``watchdog`` event on a robot's event key each time the simulator stops it for
+        want of a fresh command: when (sim time [s]) and since when it had none."""
+        for robot, t, last in self.world.watchdog_stops:
+            log.warning("stopped %s at t=%.2f: no command since t=%.2f", robot, t, last)
+            pub = self._event_pubs.get(robot)
+            if pub is not None:
+                publish(pub, Event(t, "sim", "watchdog", {"last_command": last}))
+        self.world.watchdog_stops.clear()
+
     def report_rejections(self) -> None:
         for key, (count, reason) in self.inbox.take_rejections().items():
             log.warning("rejected %d message(s) on %s: %s", count, key, reason)
@@ -275,6 +284,7 @@ class SimNode:
                 break
             self.apply_commands()
             self.report_collisions(self.world.step(self.dt))
+            self.report_watchdog_stops()
             self.publish_world()
             if self.world.t >= next_report:
                 next_report += 1.0

@@ -82,6 +82,11 @@ class World:
         self.commands = np.zeros((n, 3))
         self.command_time = np.full(n, -math.inf)
         self._applied = np.zeros((n, 3))
+        self._stale = np.ones(n, dtype=bool)
+        self.watchdog_stops: list[tuple[str, float, float]] = []
+        """``(robot, t [s], last command [s])`` for each robot the watchdog stopped, in
+        order: at sim time ``t`` its last command, received at ``last command``, had grown
+        older than ``watchdog``. Consumers take and clear it."""
         self._next = np.empty_like(self.states)
         self._index = {rid: i for i, rid in enumerate(self.robot_ids)}
         self._overlapping: set[tuple[str, str]] = set()
@@ -139,6 +144,12 @@ class World:
         np.copyto(self._applied, self.commands)
         stale = (self.t - self.command_time) > self.watchdog
         self._applied[stale] = 0.0
+        if (stale & ~self._stale).any():
+            for i in np.flatnonzero(stale & ~self._stale):
+                self.watchdog_stops.append(
+                    (self.robot_ids[i], self.t, float(self.command_time[i]))
+                )
+        np.copyto(self._stale, stale)
         if self.estop:
             self._applied[:] = 0.0
         return self._applied

@@ -9,11 +9,28 @@ import pytest
 from tests.harness import ProcessGroup, free_port, ltl_fleet_command
 
 
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    """Remember each phase's report on the item, so fixtures know whether the test failed."""
+    report = yield
+    item.stash.setdefault(_FAILED, False)
+    if report.failed:
+        item.stash[_FAILED] = True
+    return report
+
+
+_FAILED = pytest.StashKey[bool]()
+
+
 @pytest.fixture
-def procs() -> Iterator[ProcessGroup]:
-    """A process group stopped at the end of the test, whatever happened."""
-    with ProcessGroup() as group:
+def procs(request: pytest.FixtureRequest) -> Iterator[ProcessGroup]:
+    """A process group stopped at the end of the test, whatever happened; its processes'
+    logs are kept (and their directory printed) when the test failed."""
+    group = ProcessGroup()
+    try:
         yield group
+    finally:
+        group.finish(keep_logs=request.node.stash.get(_FAILED, True))
 
 
 @pytest.fixture

@@ -167,12 +167,15 @@ class ProcessGroup(ChildProcesses):
         return self
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
+        self.finish(keep_logs=exc_type is not None)
+
+    def finish(self, keep_logs: bool) -> None:
+        """Stop every process; keep the logs (so a failure can be read afterwards) or not."""
         self.stop_all()
-        # Logs are kept only when the test failed, so a failure can be read afterwards.
-        if exc_type is None:
-            shutil.rmtree(self.log_dir, ignore_errors=True)
-        else:
+        if keep_logs:
             print(f"process logs kept in {self.log_dir}")
+        else:
+            shutil.rmtree(self.log_dir, ignore_errors=True)
 
     @property
     def procs(self) -> dict:

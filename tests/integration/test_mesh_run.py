@@ -3,11 +3,12 @@ commands of the two-host docker-compose variant: router A with the simulator and
 recorder, rosie0 behind router B, rosie1 behind router C, the routers in a triangle.
 
 Both robots serve their goals; router C is killed: rosie1's commands go stale at the
-simulator, which stops it, rosie0 keeps going and marks rosie1 as gone (an uncooperative
-obstacle, seen through mocap only); router C comes back: every process reconnects by itself
-and rosie1 resumes; both serve their goals again. No message crosses the mesh twice. Every
-wait is on simulated time (the simulator at x1, so a wall-clock delay of the transport
-shows in full), bounded by deadlines derived from the plans."""
+simulator, whose watchdog stops it (a ``watchdog`` event), rosie0 keeps going and marks
+rosie1 as gone (an uncooperative obstacle, seen through mocap only); router C comes back:
+every process reconnects by itself and rosie1 resumes; both serve their goals again. No
+message crosses the mesh twice. Every wait is on simulated time (the simulator at x1, so a
+wall-clock delay of the transport shows in full), bounded by deadlines derived from the
+plans."""
 
 from __future__ import annotations
 
@@ -42,7 +43,6 @@ from tests.integration.test_runtime import compose_command
 pytestmark = [pytest.mark.process, pytest.mark.slow]
 
 GOALS = {"rosie0": ("R8", "R14"), "rosie1": ("R22", "R15")}
-STOP_WITHIN = 0.5  # [s] a cut-off robot is still within this of its last command
 RESUME_WITHIN = 3.0  # [s] a cut-off robot moves again within this of its router's return
 OUTAGE = 2.0  # [s of sim time] router C stays down
 
@@ -147,11 +147,18 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
         r: [m.message for m in rec.of_kind(Event) if m.key == keys.event("fleet", r)] for r in GOALS
     }
     figures: dict[str, float | None] = {}
-    # The cut-off robot: its commands stop reaching the simulator, which stops it.
+    # The cut-off robot: its commands stop reaching the simulator, whose watchdog stops it
+    # (judged by the simulator's own account: a busy recorder may miss the last commands).
+    watchdog = scenario.sim.watchdog
+    stops = [e for e in events["rosie1"] if e.kind == "watchdog" and e.t >= marks["kill"]]
+    assert stops, events["rosie1"][-5:]
+    stop = stops[0]
+    assert stop.t - stop.data["last_command"] <= watchdog + 1.0 / scenario.sim.rate + 1e-6
     last = max(c.t for c in cmds["rosie1"] if c.t < marks["back"])
-    stopped = stopped_after(poses["rosie1"], last)
-    assert stopped is not None and stopped - last <= STOP_WITHIN, (last, stopped)
-    figures["cut_off_stopped_s"] = round(stopped - last, 3)
+    assert last <= stop.t, (last, stop)  # no command the simulator took after it stopped
+    stopped = stopped_after(poses["rosie1"], stop.data["last_command"])
+    assert stopped is not None and stopped <= stop.t + 1e-6, (stop, stopped)
+    figures["cut_off_stopped_s"] = round(stop.t - stop.data["last_command"], 3)
     # It resumes by itself once its router is back, and says how long it was cut off.
     resumed = moving_after(poses["rosie1"], marks["back"])
     assert resumed is not None and resumed - marks["back"] <= RESUME_WITHIN, (marks, resumed)

@@ -64,6 +64,22 @@ def test_watchdog_stops_a_robot_without_fresh_commands() -> None:
     assert world.command_age("rosie0") > world.watchdog
 
 
+def test_each_watchdog_stop_is_recorded_once_with_the_last_command_time() -> None:
+    world = World.from_scenario(scenario_with())
+    run(world, 0.5)
+    assert world.watchdog_stops == []  # never commanded: nothing was stopped
+    world.set_command("rosie0", 0.3, 0.0, 0.0, t=world.t)
+    run(world, 1.0)
+    [(robot, t, last)] = world.watchdog_stops
+    assert robot == "rosie0" and last == pytest.approx(0.5)
+    assert world.watchdog < t - last <= world.watchdog + DT + 1e-9
+    world.watchdog_stops.clear()
+    run(world, 1.0, ("rosie0", 0.3, 0.0, 0.0))  # commanded again: moving, no stop
+    assert world.watchdog_stops == []
+    run(world, 1.0)
+    assert [s[0] for s in world.watchdog_stops] == ["rosie0"]
+
+
 def test_estop_zeroes_every_command() -> None:
     world = World.from_scenario(scenario_with())
     world.estop = True
