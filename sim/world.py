@@ -146,9 +146,7 @@ class World:
         self._applied[stale] = 0.0
         if (stale & ~self._stale).any():
             for i in np.flatnonzero(stale & ~self._stale):
-                self.watchdog_stops.append(
-                    (self.robot_ids[i], self.t, float(self.command_time[i]))
-                )
+                self.watchdog_stops.append((self.robot_ids[i], self.t, float(self.command_time[i])))
         np.copyto(self._stale, stale)
         if self.estop:
             self._applied[:] = 0.0
