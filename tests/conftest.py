@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 from tests.harness import ProcessGroup, free_port, ltl_fleet_command
+
+# Property tests draw the same examples on every run (a landing is never decided by a new
+# random draw); `HYPOTHESIS_PROFILE=explore pytest ...` searches afresh, as a dev session may.
+settings.register_profile("repeatable", derandomize=True, database=None)
+settings.register_profile("explore", max_examples=2000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 @pytest.hookimpl(wrapper=True)

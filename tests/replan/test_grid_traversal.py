@@ -3,7 +3,7 @@ consecutive cells adjacent, corners reported as corner steps."""
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from agents.replan.grid_traversal import Crossing, cell_of_point, crossed_cells
@@ -63,6 +63,7 @@ def test_traversal_is_ordered_adjacent_and_touches_every_cell(x0, y0, x1, y1) ->
 
 @settings(max_examples=300, deadline=None)
 @given(coord, coord, coord, coord)
+@example(3.061770199764387, 0.0, -1.5, 0.0)  # x0 + (x1 - x0) * 1 rounds past x1's cell
 def test_dense_samples_visit_a_subsequence_of_the_traversal(x0, y0, x1, y1) -> None:
     steps = crossed_cells(x0, y0, x1, y1, X0, Y0, CELL)
     prev = cell_of_point(x0, y0, X0, Y0, CELL)
@@ -77,7 +78,9 @@ def test_dense_samples_visit_a_subsequence_of_the_traversal(x0, y0, x1, y1) -> N
     n = 2000
     seen = []
     for k in range(n + 1):
-        c = cell_of_point(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n, X0, Y0, CELL)
+        # the end point itself, not x0 + (x1 - x0) * 1, which rounding may put past it
+        px, py = (x1, y1) if k == n else (x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)
+        c = cell_of_point(px, py, X0, Y0, CELL)
         if not seen or seen[-1] != c:
             seen.append(c)
     it = iter(trace)
