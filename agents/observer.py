@@ -77,15 +77,9 @@ class ObservationBuilder:
 
     def _take_frame(self, frame: MocapFrame) -> None:
         self._pending = None
-        tracker, t = self.tracker, frame.t
-        for body, x, y, yaw, tracked in zip(
-            frame.bodies, frame.x, frame.y, frame.yaw, frame.tracked, strict=True
-        ):
-            tracker.update(body, t, x, y, yaw, tracked)
-        anchors = [
-            tracker.anchor_time(b) for b, ok in zip(frame.bodies, frame.tracked, strict=True) if ok
-        ]
-        self._earliest_anchor = min((a for a in anchors if a is not None), default=t)
+        self._earliest_anchor = self.tracker.update_frame(
+            frame.bodies, frame.t, frame.x, frame.y, frame.yaw, frame.tracked
+        )
 
     def on_state(self, state: RobotState) -> None:
         if state.robot != self.id:
