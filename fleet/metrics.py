@@ -34,8 +34,8 @@ R20 under ``[] !R20``). Collisions are the simulator's (it knows the true poses)
 
 Liveness: ``modes_s`` is the time [s] each robot spent in each mode (from its state
 broadcasts), ``stops`` counts its switches into a mode that holds it still (`STALL_MODES`)
-by mode and reason (``stop: no fresh pose``, ``yield``, ``wait`` ...; ``watchdog: no fresh
-command`` is the simulator stopping a robot whose commands stopped arriving), and
+by mode and reason (``stop: no fresh pose``, ``yield``, ``wait`` ...; ``watchdog: cmd_vel
+stale`` is the simulator or a bridge stopping a base whose commands stopped arriving), and
 ``longest_stall_s`` is the longest time [s] it stayed in such a mode while no other body was
 within reach: its sensing radius plus the other's radius (`alone`), i.e. while nothing it
 could see held it back. ``goal_entries`` sums the visits of the task's goal regions.
@@ -306,8 +306,8 @@ class RunMetrics:
                 robot.suffix_cycles = max(robot.suffix_cycles, cycles)
         elif event.kind == "deadlock":
             robot.deadlocks += 1
-        elif event.kind == "watchdog":  # the simulator's or a bridge's, not the agent's
-            robot.stops["watchdog: no fresh command"] += 1
+        elif event.kind == "fault" and event.data.get("what") == "cmd_vel_stale":
+            robot.stops["watchdog: cmd_vel stale"] += 1  # the simulator's or a bridge's
         elif event.kind == "mode" and event.data.get("to") in STALL_MODES:
             reason = event.data.get("reason")
             why = f": {reason}" if isinstance(reason, str) and reason else ""

@@ -516,15 +516,7 @@ def robot_state_plot(msg: RobotState) -> dict[str, Any]:
     }
 
 
-_LEVELS = {
-    "collision": 4,
-    "fault": 4,
-    "deadlock": 3,
-    "replan_failed": 3,
-    "reject": 3,
-    "estop": 3,
-    "watchdog": 3,
-}
+_LEVELS = {"collision": 4, "fault": 4, "deadlock": 3, "replan_failed": 3, "reject": 3, "estop": 3}
 
 
 def log_entry(key: str, msg: Event) -> dict[str, Any]:

@@ -73,7 +73,6 @@ EVENT_KINDS = (
     "fault",  # stale pose, lost neighbour, solver failure ...
     "task",  # task progress: region entered, goal visited, plan changed
     "collision",  # published by the simulator
-    "watchdog",  # the simulator stopped a robot: no fresh command (data: last_command)
     "reject",  # messages rejected per key (data: key, count, reason)
     "deadlock",
     "estop",

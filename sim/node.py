@@ -6,7 +6,8 @@ and publishes what the Qualisys system would: every step one frame holding every
 (for tools, the recorder and the figures), plus the simulated clock on ``<ns>/clock``,
 optionally ``--speed K`` times faster than real time. Like the HEBI bridge it stops a
 robot whose command is older than ``sim.watchdog`` and every robot while the e-stop is
-engaged. Collisions and watchdog stops are published as events of the robots involved.
+engaged. Collisions and watchdog stops (a ``fault`` ``cmd_vel_stale``, as a bridge reports
+it) are published as events of the robots involved.
 
 Commands are checked before use: the message's robot must match its key and be known,
 its time must be neither stale nor in the future; rejections are counted per key and
@@ -239,13 +240,15 @@ class SimNode:
                     )
 
     def report_watchdog_stops(self) -> None:
-        """A ``watchdog`` event on a robot's event key each time the simulator stops it for
-        want of a fresh command: when (sim time [s]) and since when it had none."""
+        """Each time the watchdog stops a robot, the event a hardware bridge publishes then
+        (`protocol.bridge_shell`): a ``fault`` ``cmd_vel_stale`` on the robot's event key, at
+        the sim time [s] of the stop, with the time its last command arrived."""
         for robot, t, last in self.world.watchdog_stops:
             log.warning("stopped %s at t=%.2f: no command since t=%.2f", robot, t, last)
             pub = self._event_pubs.get(robot)
             if pub is not None:
-                publish(pub, Event(t, "sim", "watchdog", {"last_command": last}))
+                data = {"what": "cmd_vel_stale", "age_ms": round(1000.0 * (t - last), 1)}
+                publish(pub, Event(t, "sim", "fault", data | {"last_command": last}))
         self.world.watchdog_stops.clear()
 
     def report_rejections(self) -> None:

@@ -157,9 +157,17 @@ def test_stalls_count_only_held_modes_with_nobody_in_reach() -> None:
     for k in range(52, 70):  # navigating: never a stall
         tick(0.1 * k, "navigate", 3.0)
     m.feed(event, Event(7.0, "rosie0", "mode", {"to": "stop", "reason": "no fresh pose"}), 7.0)
+    # the simulator's watchdog stopping the base (as a bridge reports it); other faults no stop
+    stale = {"what": "cmd_vel_stale", "age_ms": 310.0, "last_command": 6.7}
+    m.feed(event, Event(7.0, "sim", "fault", stale), 7.0)
+    m.feed(event, Event(7.0, "rosie0", "fault", {"what": "neighbour lost"}), 7.0)
     r = m.summary()["robots"]["rosie0"]
     assert r["longest_stall_s"] == pytest.approx(2.1, abs=0.11)  # 21 periods of 0.1 s
-    assert r["stops"] == {"stop: no fresh pose": 1, "yield: to rosie1": 1}
+    assert r["stops"] == {
+        "stop: no fresh pose": 1,
+        "watchdog: cmd_vel stale": 1,
+        "yield: to rosie1": 1,
+    }
     assert r["modes_s"]["yield"] == pytest.approx(5.1, abs=0.11)
 
 

@@ -3,7 +3,7 @@ commands of the two-host docker-compose variant: router A with the simulator and
 recorder, rosie0 behind router B, rosie1 behind router C, the routers in a triangle.
 
 Both robots serve their goals; router C is killed: rosie1's commands go stale at the
-simulator, whose watchdog stops it (a ``watchdog`` event), rosie0 keeps going and marks
+simulator, whose watchdog stops it (a ``cmd_vel_stale`` fault), rosie0 keeps going and marks
 rosie1 as gone (an uncooperative obstacle, seen through mocap only); router C comes back:
 every process reconnects by itself and rosie1 resumes; both serve their goals again. No
 message crosses the mesh twice. Every wait is on simulated time (the simulator at x1, so a
@@ -150,7 +150,11 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
     # The cut-off robot: its commands stop reaching the simulator, whose watchdog stops it
     # (judged by the simulator's own account: a busy recorder may miss the last commands).
     watchdog = scenario.sim.watchdog
-    stops = [e for e in events["rosie1"] if e.kind == "watchdog" and e.t >= marks["kill"]]
+    stops = [
+        e
+        for e in events["rosie1"]
+        if e.kind == "fault" and e.data.get("what") == "cmd_vel_stale" and e.t >= marks["kill"]
+    ]
     assert stops, events["rosie1"][-5:]
     stop = stops[0]
     assert stop.t - stop.data["last_command"] <= watchdog + 1.0 / scenario.sim.rate + 1e-6
