@@ -31,7 +31,7 @@ from fleet.processes import ChildProcesses, free_port, ltl_fleet_argv
 from fleet.recording import read_recording
 from fleet.report import summarize
 from protocol import keys
-from protocol.bus import BusError, describe_config, load_config, open_session
+from protocol.bus import BusError, SampleQueue, describe_config, load_config, open_session
 from protocol.clock import SimClock
 from protocol.errors import FleetError
 from protocol.messages import Clock, DecodeError, decode
@@ -172,7 +172,7 @@ class Progress:
         self.clock = SimClock()
         self._clock_key = keys.clock(scenario.namespace)
         self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(keys.everything(scenario.namespace), self._on_sample)
+        self._sub = SampleQueue(session, keys.everything(scenario.namespace), self._on_sample)
         self._tty = sys.stdout.isatty()
         self._last_print = 0.0
 

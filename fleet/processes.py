@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import logging
 import os
 import signal
 import socket
@@ -24,6 +25,11 @@ from protocol.errors import FleetError
 from protocol.process import PARENT_ENV, die_with_parent
 
 __all__ = ["Child", "ChildError", "ChildProcesses", "free_port", "ltl_fleet_argv"]
+
+log = logging.getLogger(__name__)
+
+STACK_DUMP_WAIT = 1.0
+"""[s] a child that did not stop is given to write its stacks before it is killed."""
 
 
 class ChildError(FleetError, RuntimeError):
@@ -119,7 +125,9 @@ class ChildProcesses:
 
     def stop(self, name: str, timeout: float = 10.0, sig: int = signal.SIGTERM) -> int | None:
         """Send ``sig`` (SIGTERM) to the child's group, wait up to ``timeout`` [s], then
-        SIGKILL it. Returns its exit status."""
+        SIGKILL it, after asking it for its threads' stacks (SIGUSR1, see
+        `protocol.process.stop_on_signals`) so its log says where it hung. Returns its exit
+        status."""
         child = self.children.get(name)
         if child is None:
             return None
@@ -130,6 +138,13 @@ class ChildProcesses:
             try:
                 proc.wait(timeout)
             except subprocess.TimeoutExpired:
+                log.warning(
+                    "%s did not stop within %g s: dumping its stacks, killing it", name, timeout
+                )
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGUSR1)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    proc.wait(STACK_DUMP_WAIT)
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(5)

@@ -14,7 +14,7 @@ import zenoh
 
 from fleet.recording import RecordingWriter
 from protocol import keys
-from protocol.bus import add_bus_arguments, declare_token, session_from_args
+from protocol.bus import SampleQueue, add_bus_arguments, declare_token, session_from_args
 from protocol.clock import SimClock, WallClock, add_clock_argument, clock_from_args
 from protocol.messages import Clock, DecodeError, decode
 from protocol.process import stop_on_signals
@@ -31,6 +31,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--duration", type=float, default=None, help="stop after this much time [s]"
     )
     add_bus_arguments(parser)
+
+
+BACKLOG = 200_000
+"""Samples that may wait, received but not yet written, before the recorder holds its link
+back (see `protocol.bus.SampleQueue`)."""
 
 
 class Recorder:
@@ -72,15 +77,17 @@ def main(args: argparse.Namespace) -> int:
     )
     recorder = Recorder(writer, scenario.namespace, clock)
     try:
-        sub = session.declare_subscriber(keys.everything(scenario.namespace), recorder.on_sample)
+        # A recorder that falls behind for a while (a flood, a busy machine) neither holds
+        # the bus back nor loses what it received: the backlog is written when it stops.
+        sub = SampleQueue(session, keys.everything(scenario.namespace), recorder.on_sample, BACKLOG)
         token = declare_token(session, scenario.namespace, "recorder", "recorder")
         print(f"recording {keys.everything(scenario.namespace)} into {args.output}", flush=True)
         if args.duration is None:
             stop.wait()
         else:
             clock.sleep_until(clock.now() + args.duration, stop)
-        sub.undeclare()
         token.undeclare()
+        sub.undeclare(drain=True, timeout=None)  # every sample received is written
     finally:
         writer.finish()
         session.close()

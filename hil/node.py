@@ -43,6 +43,7 @@ from hil.script import TeleopScript, load_script
 from hil.teleop import InputSample, TeleopStream
 from protocol import keys
 from protocol.bus import (
+    SampleQueue,
     add_bus_arguments,
     declare_publisher,
     declare_token,
@@ -420,7 +421,7 @@ class JoystickNode:
         self._token = declare_token(session, self.ns, "joystick", robot)
         self._clock_sub = None
         if isinstance(clock, SimClock):
-            self._clock_sub = session.declare_subscriber(keys.clock(self.ns), self._on_clock)
+            self._clock_sub = SampleQueue(session, keys.clock(self.ns), self._on_clock)
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:

@@ -21,6 +21,7 @@ import json
 import logging
 import os
 import re
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,7 @@ __all__ = [
     "DEFAULT_CONFIG",
     "BusError",
     "Qos",
+    "SampleQueue",
     "add_bus_arguments",
     "config_path",
     "declare_publisher",
@@ -242,6 +244,67 @@ def publish(publisher: zenoh.Publisher, message: Message) -> None:
 MessageHandler = Callable[[str, Message], None]
 RejectHandler = Callable[[str, DecodeError], None]
 
+BACKLOG = 20_000
+"""Samples per subscription that Zenoh may hold for a handler that is behind (2 s of a
+10 kHz flood) before the subscription holds the link back."""
+
+
+class SampleQueue:
+    """A subscription whose samples Zenoh queues and one thread of ours hands to
+    ``on_sample`` in arrival order.
+
+    Why not a plain Zenoh callback: zenoh-python runs a Python callback on a thread of its
+    own behind a channel of about 256 samples; once a handler is that far behind (a burst
+    while the process computes, a flood), the link's receive thread waits for it, so every
+    subscription of the session stalls, the keep-alives behind the burst are read too late,
+    the 1 s lease runs out and the link is closed, and whatever was in flight is lost,
+    reliable or not (measured: with one handler stuck, another subscription of the same
+    session got 257 of 20000 samples; with this queue all 20000). Here the queue holds
+    `BACKLOG` samples per subscription, and one handler's backlog never holds the others up.
+
+    `undeclare` stops it: with ``drain=True`` the handler still gets every sample received
+    until then (a recorder), otherwise the rest is dropped (a node shutting down)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key_expr: str,
+        on_sample: Callable[[zenoh.Sample], None],
+        backlog: int = BACKLOG,
+        liveliness: bool = False,
+    ) -> None:
+        """``liveliness``: the tokens under ``key_expr`` instead (the current ones first)."""
+        self.key_expr = key_expr
+        self._on_sample = on_sample
+        self._handling = True
+        channel = zenoh.handlers.FifoChannel(backlog)
+        if liveliness:
+            self._sub = session.liveliness().declare_subscriber(key_expr, channel, history=True)
+        else:
+            self._sub = session.declare_subscriber(key_expr, channel)
+        self._thread = threading.Thread(target=self._run, name=f"sub {key_expr}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        for sample in self._sub:  # ends once undeclared and emptied
+            if not self._handling:
+                continue
+            try:
+                self._on_sample(sample)
+            except Exception:
+                log.exception("handler failed on %s", sample.key_expr)
+
+    def undeclare(self, drain: bool = False, timeout: float | None = 5.0) -> None:
+        """Stop receiving; ``drain``: hand over what is queued first. Waits for the
+        handler thread (unless called from it) up to ``timeout`` [s] (None: no limit), so a
+        handler stuck on a congested publish cannot keep its process from stopping."""
+        self._handling = drain
+        self._sub.undeclare()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+            if self._thread.is_alive():
+                log.warning("the handler of %s is still busy; not waiting for it", self.key_expr)
+
 
 def subscribe(
     session: zenoh.Session,
@@ -249,12 +312,13 @@ def subscribe(
     on_message: MessageHandler,
     expected: type | None = None,
     on_reject: RejectHandler | None = None,
-) -> zenoh.Subscriber:
+) -> SampleQueue:
     """Subscribe with decoding: ``on_message(key, msg)`` for valid messages of type
-    ``expected``, ``on_reject(key, error)`` for the rest. Nothing raised in a handler
-    escapes into Zenoh's thread; it is logged."""
+    ``expected``, ``on_reject(key, error)`` for the rest, called from the subscription's own
+    thread in arrival order (`SampleQueue`). Nothing raised in a handler escapes; it is
+    logged."""
 
-    def callback(sample: zenoh.Sample) -> None:
+    def handle(sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         try:
             message = decode(sample.payload.to_bytes(), expected)
@@ -270,7 +334,7 @@ def subscribe(
         except Exception:
             log.exception("message handler failed on %s", key)
 
-    return session.declare_subscriber(key_expr, callback)
+    return SampleQueue(session, key_expr, handle)
 
 
 # -- liveliness ------------------------------------------------------------------------------
@@ -288,9 +352,9 @@ def watch_liveliness(
     namespace: str,
     on_change: Callable[[str, str, bool], None],
     role: str | None = None,
-) -> zenoh.Subscriber:
+) -> SampleQueue:
     """Call ``on_change(role, id, alive)`` when a token appears or vanishes (current tokens
-    are reported at once)."""
+    are reported at once), from the watch's own thread (`SampleQueue`)."""
 
     def callback(sample: zenoh.Sample) -> None:
         try:
@@ -302,9 +366,7 @@ def watch_liveliness(
         except Exception:
             log.exception("liveliness handler failed")
 
-    return session.liveliness().declare_subscriber(
-        keys.alive_all(namespace, role), callback, history=True
-    )
+    return SampleQueue(session, keys.alive_all(namespace, role), callback, liveliness=True)
 
 
 def describe_config(config: zenoh.Config) -> dict[str, Any]:

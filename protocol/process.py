@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import faulthandler
 import logging
 import os
 import signal
@@ -93,8 +94,12 @@ def watch_parent(stop: threading.Event | None = None) -> threading.Thread | None
 
 def stop_on_signals() -> threading.Event:
     """An event that SIGINT and SIGTERM set (instead of raising), so a node's loop can end
-    cleanly: send its last zero command, undeclare, close the session."""
+    cleanly: send its last zero command, undeclare, close the session. SIGUSR1 writes every
+    thread's stack to stderr (the node's log) without stopping it: what a launcher asks for
+    before it kills a node that did not stop, so a hang can be read afterwards."""
     stop = threading.Event()
+    if hasattr(signal, "SIGUSR1"):
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
 
     def handler(signum: int, frame: object) -> None:
         stop.set()

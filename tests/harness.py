@@ -17,7 +17,7 @@ from pathlib import Path
 from fleet.processes import ChildProcesses, free_port, ltl_fleet_argv
 from fleet.provenance import Provenance
 from protocol import keys
-from protocol.bus import config_path, load_config, open_session
+from protocol.bus import SampleQueue, config_path, load_config, open_session
 from protocol.clock import SimClock
 from protocol.messages import Clock, DecodeError, Pose, decode
 from protocol.scenario import Scenario
@@ -97,8 +97,8 @@ class RegionWatch:
         self._lock = threading.Lock()
         ns = scenario.namespace
         self._subs = [
-            self.session.declare_subscriber(keys.clock(ns), self._on_clock),
-            self.session.declare_subscriber(keys.mocap_all(ns), self._on_pose),
+            SampleQueue(self.session, keys.clock(ns), self._on_clock),
+            SampleQueue(self.session, keys.mocap_all(ns), self._on_pose),
         ]
 
     @property

@@ -60,6 +60,7 @@ from fleet.scene import FoxgloveViews, View, foxglove_topics, to_ns
 from hil.teleop import TeleopStream
 from protocol import keys
 from protocol.bus import (
+    SampleQueue,
     add_bus_arguments,
     declare_publisher,
     declare_token,
@@ -339,7 +340,7 @@ class LiveView(_View):
             for r in self.robots
         }
         self._tokens: dict[str, Any] = {}
-        self._sub = session.declare_subscriber(keys.everything(self.ns), self.on_sample)
+        self._sub = SampleQueue(session, keys.everything(self.ns), self.on_sample)
 
     def capabilities(self) -> list[Capability]:
         return [Capability.Time, Capability.ClientPublish] if self.controls else [Capability.Time]

@@ -1,11 +1,15 @@
 """Bad input on the bus (issues 9 and 13): garbage on every key the system listens to, at
-1 kHz per key, for 10 s of a running scenario. No process crashes, no robot moves because of
-it, every rejection is counted per key in the events, the run stays collision- and
-violation-free, and the summary of the recording holds only the run's own figures.
+1 kHz per key, for 10 s of a running scenario, from a process of its own. No process
+crashes, no robot moves because of it, every rejection is counted per key in the events,
+the run stays collision- and violation-free, and the summary of the recording holds only
+the run's own figures.
 
 What is asserted is what the bus promises, not what an idle machine delivers: on keys whose
-QoS is reliable and blocking (clock, e-stop) every garbage sample reaches every listener, so
-each listener's rejections equal what a listener of the test's own received; on keys whose
+QoS is reliable and blocking (clock, e-stop) every garbage sample reaches every listener
+whose link holds, so each such listener's rejections equal what a listener of the test's own
+received (Zenoh's reliability is per link: a link closed because its lease ran out, which a
+2-core machine with two busy processes besides the flood does to some, loses what was in
+flight; every process then sees the listener's tokens go, and the test says which); on keys whose
 QoS drops under congestion (poses, commands, teleop, states) an overloaded machine loses
 samples anywhere on the way, so there every listener rejected some and nothing that arrived
 moved anything. The robots may be starved during the flood (they then stop: safely); after
@@ -17,6 +21,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import multiprocessing
 import threading
 import time
 from collections import Counter
@@ -25,12 +30,20 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import pytest
+import zenoh
 
 from fleet.provenance import Provenance
 from fleet.recording import read_recording
 from fleet.report import summarize
 from protocol import keys
-from protocol.bus import declare_publisher, load_config, open_session, subscribe
+from protocol.bus import (
+    SampleQueue,
+    declare_publisher,
+    load_config,
+    open_session,
+    subscribe,
+    watch_liveliness,
+)
 from protocol.clock import SimClock
 from protocol.messages import Clock, DecodeError, Event, Pose, decode
 from protocol.scenario import load_scenario
@@ -183,6 +196,24 @@ class Flood:
         self.session.close()
 
 
+def _flood_process(endpoint: str, targets: list[tuple[str, str]], result) -> None:
+    """The flood, in a process of its own (so the test's listeners do not share its
+    interpreter): waits for sim time `FLOOD`[0], floods until `FLOOD`[1], then puts
+    ``(sent per key, sim time at the end)`` on ``result``; ``None`` if the clock never got
+    there."""
+    flood = Flood(endpoint, targets)
+    try:
+        if not wait_until(lambda: flood.now >= FLOOD[0], 60):
+            result.put(None)
+            return
+        flood.start()
+        reached = wait_until(lambda: flood.now >= FLOOD[1], 120)
+        flood.stop()
+        result.put((dict(flood.sent), flood.now) if reached else None)
+    finally:
+        flood.close()  # what its session still queued is lost: for everyone alike
+
+
 class GarbageCount:
     """The test's own listener of the reliable keys, in a session of its own: counts the
     garbage that reached it, judged as the agents judge it (an e-stop that does not decode;
@@ -195,11 +226,17 @@ class GarbageCount:
         self._lock = threading.Lock()
         self.reported: Counter[tuple[str, str]] = Counter()
         """(listener's event key, garbage key) -> rejections it has reported so far"""
+        self.links_lost: set[str] = set()
+        """listeners (event keys) whose link to the router dropped while we watched, and
+        "test" if ours did: a dropped link loses what was in flight, reliable or not (an
+        overloaded process that reads its link too late for the lease is cut off)"""
+        self._alive = watch_liveliness(self.session, NS, self._on_alive)
+        self._links = self.session.info.declare_transport_events_listener(self._on_transport)
         self._subs = [
-            self.session.declare_subscriber(keys.estop(NS), self._on_estop),
-            self.session.declare_subscriber(keys.clock(NS), self._on_clock),
-            self.session.declare_subscriber(f"{NS}/robot/*/event", self._on_event),
-            self.session.declare_subscriber(keys.node_event(NS, "sim", "sim"), self._on_event),
+            SampleQueue(self.session, keys.estop(NS), self._on_estop),
+            SampleQueue(self.session, keys.clock(NS), self._on_clock),
+            SampleQueue(self.session, f"{NS}/robot/*/event", self._on_event),
+            SampleQueue(self.session, keys.node_event(NS, "sim", "sim"), self._on_event),
         ]
 
     def _on_event(self, sample) -> None:
@@ -211,11 +248,28 @@ class GarbageCount:
             with self._lock:
                 self.reported[(str(sample.key_expr), msg.data["key"])] += msg.data["count"]
 
-    def caught_up(self, listeners: list[str], key: str) -> bool:
-        """Whether every listener has reported as many rejections on ``key`` as reached us
-        (they report once a second: the last report comes after the flood has stopped)."""
+    def _on_alive(self, role: str, ident: str, alive: bool) -> None:
+        if not alive:  # the router dropped the process's tokens: its link is gone
+            key = keys.event(NS, ident) if role == "agent" else keys.node_event(NS, role, ident)
+            with self._lock:
+                self.links_lost.add(key)
+
+    def _on_transport(self, event) -> None:
+        if event.kind == zenoh.SampleKind.DELETE:
+            with self._lock:
+                self.links_lost.add("test")
+
+    def held(self, listener: str) -> bool:
+        """Whether the listener's link and ours both held all along."""
         with self._lock:
-            return all(self.reported[(lst, key)] >= self.garbage[key] for lst in listeners)
+            return not {listener, "test"} & self.links_lost
+
+    def caught_up(self, listeners: list[str], key: str) -> bool:
+        """Whether every listener whose link held has reported as many rejections on ``key``
+        as reached us (they report once a second: the last report comes after the flood)."""
+        held = [lst for lst in listeners if self.held(lst)]
+        with self._lock:
+            return all(self.reported[(lst, key)] >= self.garbage[key] for lst in held)
 
     def _on_estop(self, sample) -> None:
         with self._lock:
@@ -232,7 +286,7 @@ class GarbageCount:
                 self.garbage[str(sample.key_expr)] += 1
 
     def close(self) -> None:
-        for sub in self._subs:
+        for sub in (*self._subs, self._alive, self._links):
             sub.undeclare()
         self.session.close()
 
@@ -276,14 +330,17 @@ def test_garbage_flood_changes_nothing(procs: ProcessGroup, tmp_path: Path) -> N
     targets += reliable
     count = GarbageCount(endpoint)
     watch = RegionWatch(endpoint, scenario)
-    flood = Flood(endpoint, targets)
+    context = multiprocessing.get_context("spawn")
+    result = context.Queue()
+    flood = context.Process(target=_flood_process, args=(endpoint, targets, result), daemon=True)
+    flood.start()
     try:
-        assert wait_until(lambda: flood.now >= FLOOD[0], 60), procs.describe()
-        flood.start()
-        assert wait_until(lambda: flood.now >= FLOOD[1], 120), procs.describe()
-        flood.stop()
-        after = flood.now
-        flood.close()  # what the flood's session still queued is lost: for everyone alike
+        outcome = result.get(timeout=240)
+        assert outcome is not None, (
+            f"the simulator's clock never passed the flood\n{procs.describe()}"
+        )
+        sent, after = outcome
+        flood.join(30)
 
         def served() -> bool:
             return all(watch.visited(r, g, since=after) for r, g in goals.items())
@@ -293,10 +350,16 @@ def test_garbage_flood_changes_nothing(procs: ProcessGroup, tmp_path: Path) -> N
         # Before the simulator stops: every listener's last report of the reliable keys is
         # out (on a busy machine a listener works through its queue after the flood ends).
         sim_key, agent_keys = keys.node_event(NS, "sim", "sim"), [keys.event(NS, r) for r in ROBOTS]
-        wait_until(lambda: count.caught_up([*agent_keys, sim_key], keys.estop(NS)), 30)
-        wait_until(lambda: count.caught_up(agent_keys, keys.clock(NS)), 30)
+        # A listener that lost reliable samples never catches up.
+        estop_key, clock_key = keys.estop(NS), keys.clock(NS)
+        caught_up = wait_until(lambda: count.caught_up([*agent_keys, sim_key], estop_key), 60)
+        assert caught_up, (count.garbage, count.reported)
+        caught_up = wait_until(lambda: count.caught_up(agent_keys, clock_key), 60)
+        assert caught_up, (count.garbage, count.reported)
     finally:
-        flood.stop()
+        if flood.is_alive():
+            flood.terminate()
+        flood.join(10)
         count.close()
         watch.close()
     for name in ("router", "recorder", *ROBOTS):
@@ -320,19 +383,26 @@ def test_garbage_flood_changes_nothing(procs: ProcessGroup, tmp_path: Path) -> N
     sim_key = keys.node_event(NS, "sim", "sim")
     agent_keys = [keys.event(NS, r) for r in ROBOTS]
     report = {
-        key: {"sent": flood.sent[key], "reached the test": count.garbage.get(key)}
+        key: {"sent": sent.get(key, 0), "reached the test": count.garbage.get(key)}
         | {listener: counts.get(key, 0) for listener, counts in listeners.items()}
         for key, _ in targets
     }
     print("\ngarbage per key:", json.dumps(report, indent=1))
-    # Reliable, blocking keys: every listener rejected exactly the garbage that reached the
-    # test's own listener (none is lost on the way, and every one is refused).
-    clock_key, estop_key = keys.clock(NS), keys.estop(NS)
+    # Reliable, blocking keys: every listener whose link held rejected exactly the garbage
+    # that reached the test's own listener (none is lost on the way, and every one is
+    # refused), as it reported live; one whose link dropped (every process saw its tokens
+    # go) lost what was in flight and rejected what reached it.
+    print("links lost:", sorted(count.links_lost))
     assert count.garbage[clock_key] > 0 and count.garbage[estop_key] > 0, report
-    for listener in [*agent_keys, sim_key]:
-        assert listeners[listener][estop_key] == count.garbage[estop_key], (listener, report)
-    for listener in agent_keys:
-        assert listeners[listener][clock_key] == count.garbage[clock_key], (listener, report)
+    for key, of in ((estop_key, [*agent_keys, sim_key]), (clock_key, agent_keys)):
+        for listener in of:
+            live = count.reported[(listener, key)]
+            if count.held(listener):
+                assert live == count.garbage[key], (listener, key, count.reported, report)
+            else:
+                assert 0 < live <= count.garbage[key] or "test" in count.links_lost, report
+            if "test" not in count.links_lost:  # the recording holds no report we missed
+                assert listeners[listener][key] <= live, (listener, key, report)
     # Keys that drop under congestion: some garbage reached and was rejected by every
     # listener (how much depends on the machine; the agents read the poses from the frames,
     # the per-body poses only until the first frame) ...

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ import zenoh
 from protocol import keys
 from protocol.bus import (
     BusError,
+    SampleQueue,
     config_path,
     declare_publisher,
     declare_token,
@@ -95,6 +97,86 @@ def test_wrong_type_and_foreign_id_are_rejected_by_the_subscriber(router: str) -
         assert wait_until(lambda: got.rejected, 5.0)
         assert got.rejected[0][0] == key and "expected 'pose'" in got.rejected[0][1]
         sub.undeclare()
+
+
+def test_a_blocked_handler_stalls_neither_the_link_nor_the_other_subscriptions(
+    router: str,
+) -> None:
+    """Handlers run on their subscription's own thread (`SampleQueue`), never on Zenoh's
+    receive thread: while one handler is stuck, the session still receives, other
+    subscriptions of the same session are served, and what the stuck one missed is queued,
+    in order, not lost. (zenoh-python's own callbacks queue about 256 samples: then the
+    stuck handler holds the link's receive thread, and nothing else arrives.)"""
+    release = threading.Event()
+    slow: list[int] = []
+    fast = Received()
+
+    def stuck(key: str, msg: Event) -> None:
+        release.wait(30)
+        slow.append(msg.data["seq"])
+
+    with _client(router) as a, _client(router) as b:
+        subs = [
+            subscribe(b, keys.event(NS, "rosie0"), stuck, Event),
+            subscribe(b, keys.event(NS, "rosie1"), fast.on_message, Event),
+        ]
+        events = {r: declare_publisher(a, keys.event(NS, r)) for r in ("rosie0", "rosie1")}
+
+        def event(seq: int) -> Event:
+            return Event(t=float(seq), source="x", kind="info", data={"seq": seq})
+
+        assert wait_until(lambda: (publish(events["rosie1"], event(0)), fast.items)[1], 10.0)
+        n = 2000
+        for seq in range(1, n + 1):
+            publish(events["rosie0"], event(seq))  # the first one blocks its handler
+        for seq in range(1, n + 1):
+            publish(events["rosie1"], event(seq))
+        # The other subscription gets all of its samples while the first handler is stuck.
+        assert wait_until(lambda: fast.items[-1][1].data["seq"] == n, 20.0), len(fast.items)
+        assert slow == []
+        release.set()
+        assert wait_until(lambda: len(slow) == n, 20.0), len(slow)
+        assert slow == list(range(1, n + 1))
+        for sub in subs:
+            sub.undeclare()
+
+
+def test_undeclare_drains_on_request_and_drops_otherwise(router: str) -> None:
+    """A recorder's ``undeclare(drain=True)`` still hands over every sample received
+    until then; a node's plain ``undeclare()`` drops the queue."""
+    gate = threading.Event()
+    seen: dict[str, list[int]] = {"drain": [], "drop": []}
+    arrived: Counter[str] = Counter()
+
+    def handler(name: str):
+        def handle(sample: zenoh.Sample) -> None:
+            gate.wait(30)
+            seen[name].append(int(sample.payload.to_bytes()))
+
+        return handle
+
+    def probe(sample: zenoh.Sample) -> None:
+        arrived[str(sample.key_expr)] += 1
+
+    with _client(router) as a, _client(router) as b:
+        queues = {n: SampleQueue(b, f"fleet/test/{n}", handler(n)) for n in seen}
+        watch = SampleQueue(b, "fleet/test/*", probe)
+        block = zenoh.CongestionControl.BLOCK
+        pubs = {n: a.declare_publisher(f"fleet/test/{n}", congestion_control=block) for n in seen}
+        assert wait_until(lambda: (pubs["drop"].put(b"0"), arrived["fleet/test/drop"])[1], 10)
+        primed = arrived["fleet/test/drop"]
+        for pub in pubs.values():
+            for i in range(1, 101):
+                pub.put(str(i).encode())
+        # Everything sent has reached the session (the probe saw it) while both are stuck.
+        assert wait_until(lambda: arrived["fleet/test/drain"] == 100, 10.0), arrived
+        assert wait_until(lambda: arrived["fleet/test/drop"] >= primed + 100, 10.0), arrived
+        watch.undeclare()
+        threading.Timer(0.2, gate.set).start()
+        queues["drop"].undeclare()
+        queues["drain"].undeclare(drain=True, timeout=None)
+        assert seen["drain"] == list(range(1, 101))
+        assert len(seen["drop"]) <= 1  # at most the one it was stuck in
 
 
 def test_liveliness_token_vanishes_when_process_dies(router: str, procs: ProcessGroup) -> None:
