@@ -56,6 +56,8 @@ SENSING_RULES = ("edge", "centre")
 """`ReplanParams.sensing`: how a body enters the sensing area."""
 ADVANCE_RULES = ("centre", "region")
 """`ControlParams.advance`: when a move's step is done."""
+TIE_RULES = ("search", "lowest")
+"""`PlanningParams.ties`: which of several equally short routes a plan takes."""
 _PROPOSITION = re.compile(r"^[a-z_][a-z0-9_]*$")
 # Spot's own operator letters and constants cannot be atomic propositions.
 _RESERVED = {"true", "false", "X", "F", "G", "U", "R", "W", "M", "V", "xor"}
@@ -184,6 +186,11 @@ class PlanningParams:
     """weight of the suffix cost against the prefix cost in the plan objective."""
     diagonal: bool = False
     """8-connected moves instead of 4-connected."""
+    ties: str = "search"
+    """of several equally short routes: ``search``, whichever the planner's search settles
+    first (deterministic, but no rule to read off the map); ``lowest``, the one through the
+    lowest-numbered regions, the rule of the thesis' planner (Tables 6.1-6.2,
+    `agents.planning.tie_break`)."""
 
 
 @dataclass(frozen=True)
@@ -872,7 +879,11 @@ def parse_scenario(
     planning = _dataclass_section(
         root.get("planning", {}),
         PlanningParams,
-        {"gamma": lambda n: n.number(0.0), "diagonal": lambda n: n.boolean()},
+        {
+            "gamma": lambda n: n.number(0.0),
+            "diagonal": lambda n: n.boolean(),
+            "ties": lambda n: n.choice(TIE_RULES),
+        },
     )
     control = _dataclass_section(
         root.get("control", {}),

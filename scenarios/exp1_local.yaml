@@ -5,6 +5,7 @@ name: exp1-local-communication
 namespace: fleet
 duration: 140                 # s of (simulated) time
 coordination: priority
+planning: {ties: lowest}      # of equally short routes the thesis planner's (Tables 6.1-6.2)
 workspace:
   rows: 5
   cols: 6

@@ -5,6 +5,7 @@ name: exp2-commfree
 namespace: fleet
 duration: 185
 coordination: comm_free
+planning: {ties: lowest}      # of equally short routes the thesis planner's (Tables 6.1-6.2)
 workspace:
   rows: 5
   cols: 6

@@ -4,6 +4,7 @@ name: exp2-local-communication
 namespace: fleet
 duration: 185
 coordination: priority
+planning: {ties: lowest}      # of equally short routes the thesis planner's (Tables 6.1-6.2)
 workspace:
   rows: 5
   cols: 6

@@ -12,6 +12,7 @@ name: exp3-hil-one-trap
 namespace: fleet
 duration: 180
 coordination: comm_free
+planning: {ties: lowest}      # of equally short routes the thesis planner's (Tables 6.1-6.2)
 workspace:
   rows: 5
   cols: 6

@@ -21,6 +21,8 @@ Modules, one algorithm each:
                             blocked and freed at run time, repaired in place
 `prefix_suffix`             the optimal lasso: min prefix + gamma * suffix, entering the cycle
                             at its cheapest state
+`tie_break`                 of equally short routes, the one through the lowest-numbered
+                            regions (the thesis' routes, Tables 6.1-6.2)
 `plan`                      the lasso as the robot walks it (regions, actions), judged, in
                             thesis notation
 `tracking`                  `Belief` and the Büchi-state tracker, ``Post``, Algorithm 2's sets

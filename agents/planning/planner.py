@@ -77,8 +77,11 @@ class RobotPlanner:
         gamma: float,
         robot_id: str = "",
         blocked: Iterable[str] = (),
+        ties: str = "search",
     ) -> None:
         self.robot_id = robot_id
+        self.ties = ties
+        """which of equally short routes a plan takes (scenario ``planning.ties``)"""
         self.task = task
         self.nba = nba
         self.ts = ts
@@ -115,7 +118,8 @@ class RobotPlanner:
         ts = build_transition_system(scenario)
         start = ts.state(spec.start)
         product = build_product(ts, nba, start)
-        return cls(task, nba, ts, product, scenario.planning.gamma, robot_id, blocked)
+        planning = scenario.planning
+        return cls(task, nba, ts, product, planning.gamma, robot_id, blocked, planning.ties)
 
     # -- state -------------------------------------------------------------------------------
 
@@ -245,7 +249,7 @@ class RobotPlanner:
         x = self.ts.state(belief.region, belief.load)
         sources = [p for s in sorted(belief.states) if (p := self.product.pid(x, s)) >= 0]
         try:
-            lasso = optimal_lasso(self.field, sources, self.gamma)
+            lasso = optimal_lasso(self.field, sources, self.gamma, self.ties)
         except UnsatisfiableError as exc:
             raise UnsatisfiableError(self._why(belief, x, exc.reason), self.robot_id) from None
         plan = make_plan(self.product, lasso, belief.states, self.revision, self.blocked)
@@ -324,7 +328,7 @@ class RobotPlanner:
         while walk[-1] not in sources:
             walk.append(int(pred[walk[-1]]))
         walk.reverse()
-        rest = optimal_lasso(field, [target], self.gamma)
+        rest = optimal_lasso(field, [target], self.gamma, self.ties)
         lasso = Lasso(
             prefix=(*walk, *rest.prefix[1:]),
             cycle=rest.cycle,

@@ -32,6 +32,8 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from agents.planning.errors import UnsatisfiableError
 from agents.planning.incremental import PotentialField
 from agents.planning.potential import active_structure
+from agents.planning.tie_break import lowest_walk, route_key
+from protocol.scenario import TIE_RULES
 
 __all__ = ["Lasso", "optimal_lasso"]
 
@@ -65,12 +67,17 @@ class Lasso:
         return self.prefix[-1]
 
 
-def optimal_lasso(field: PotentialField, sources: Sequence[int], gamma: float) -> Lasso:
+def optimal_lasso(
+    field: PotentialField, sources: Sequence[int], gamma: float, ties: str = "search"
+) -> Lasso:
     """The optimal lasso from any of ``sources`` (product states, distance 0) in the current
-    masked product of ``field``. Raises `UnsatisfiableError` when no cycle through F* is
+    masked product of ``field``; of equally short routes, ``ties`` says which
+    (`agents.planning.tie_break`). Raises `UnsatisfiableError` when no cycle through F* is
     reachable."""
     if gamma < 0 or not np.isfinite(gamma):
         raise ValueError(f"gamma must be finite and >= 0, got {gamma}")
+    if ties not in TIE_RULES:
+        raise ValueError(f"ties must be one of {', '.join(TIE_RULES)}, got {ties!r}")
     src = np.unique(np.asarray(sources, dtype=np.int64))
     if src.size == 0:
         raise UnsatisfiableError("no start state: the task is already violated")
@@ -81,7 +88,7 @@ def optimal_lasso(field: PotentialField, sources: Sequence[int], gamma: float) -
         )
     members = np.flatnonzero(fstar)
     if members.size == 1 and gamma > 0.0:
-        return _single_accepting(field, src, int(members[0]), gamma)
+        return _single_accepting(field, src, int(members[0]), gamma, ties)
     dist0, pred0, _ = dijkstra(
         field.forward, directed=True, indices=src, min_only=True, return_predecessors=True
     )
@@ -89,7 +96,7 @@ def optimal_lasso(field: PotentialField, sources: Sequence[int], gamma: float) -
     if cands.size == 0:
         raise UnsatisfiableError("no accepting cycle is reachable from the start")
     if gamma == 0.0:
-        return _nearest_cycle(field, src, dist0, pred0)
+        return _nearest_cycle(field, src, dist0, pred0, ties)
 
     p = field.product
     rindptr, rindices = p.rindptr, p.rindices
@@ -132,6 +139,8 @@ def optimal_lasso(field: PotentialField, sources: Sequence[int], gamma: float) -
         back = _path_back(pf, c)  # f ... c
         cycle = to_f[1:] + back[1:]
         cycle_cost = float(round_trip)
+    if ties == "lowest":
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost)
     return Lasso(
         prefix=tuple(prefix),
         cycle=tuple(cycle),
@@ -143,7 +152,9 @@ def optimal_lasso(field: PotentialField, sources: Sequence[int], gamma: float) -
     )
 
 
-def _single_accepting(field: PotentialField, src: np.ndarray, f: int, gamma: float) -> Lasso:
+def _single_accepting(
+    field: PotentialField, src: np.ndarray, f: int, gamma: float, ties: str
+) -> Lasso:
     """F* = {f}: ``d(., f)`` is V and its next states (no backward search); ``d(P0, f)`` and
     the shortest cycle through f follow from V too, which bounds both remaining searches.
     Every closed walk through f is at least ``cyc(f)`` long, so an entry c can only beat the
@@ -199,8 +210,11 @@ def _single_accepting(field: PotentialField, src: np.ndarray, f: int, gamma: flo
     else:
         cycle = _path_forward(field.toward_fstar(), c)[1:] + _path_back(pf, c)[1:]
         cycle_cost = float(V[c] + df[c])
+    prefix = _path_back(pred0, c)
+    if ties == "lowest":
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost)
     return Lasso(
-        prefix=tuple(_path_back(pred0, c)),
+        prefix=tuple(prefix),
         cycle=tuple(cycle),
         accepting=f,
         prefix_cost=float(dist0[c]),
@@ -212,7 +226,7 @@ def _single_accepting(field: PotentialField, src: np.ndarray, f: int, gamma: flo
 
 
 def _nearest_cycle(
-    field: PotentialField, src: np.ndarray, dist0: np.ndarray, pred0: np.ndarray
+    field: PotentialField, src: np.ndarray, dist0: np.ndarray, pred0: np.ndarray, ties: str
 ) -> Lasso:
     """gamma = 0: enter the nearest state that lies on some cycle through F*."""
     graph = active_structure(field.product, field.blocked)
@@ -238,8 +252,11 @@ def _nearest_cycle(
         cycle = [*_path_back(pf, g)[1:], c]
     else:
         cycle = _path_back(pf, f)[1:] + _path_forward(pb, f)[1:]
+    prefix = _path_back(pred0, c)
+    if ties == "lowest":
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, float(round_trip[f]))
     return Lasso(
-        prefix=tuple(_path_back(pred0, c)),
+        prefix=tuple(prefix),
         cycle=tuple(cycle),
         accepting=f,
         prefix_cost=float(dist0[c]),
@@ -247,6 +264,32 @@ def _nearest_cycle(
         gamma=0.0,
         distances=dist0,
     )
+
+
+def _lowest_routes(
+    field: PotentialField,
+    dist0: np.ndarray,
+    pred0: np.ndarray,
+    c: int,
+    f: int,
+    cycle_cost: float,
+) -> tuple[list[int], list[int]]:
+    """The prefix (start -> c) and the cycle (the states after c, ending with c, through f)
+    of the lasso entering at ``c``, each on its lowest-numbered shortest route
+    (`agents.planning.tie_break`). ``dist0``, ``pred0``: the search from the start."""
+    key = route_key(field.product)
+    rev = field.reverse
+    prefix = lowest_walk(rev, dist0, pred0, c, key)
+    limit = cycle_cost * (1 + 1e-9) + 1e-9
+    df, pf = dijkstra(
+        field.forward, directed=True, indices=f, limit=limit, return_predecessors=True
+    )
+    if c == f:
+        return prefix, lowest_walk(rev, df, pf, f, key, target_dist=cycle_cost)[1:]
+    dc, pc = dijkstra(
+        field.forward, directed=True, indices=c, limit=limit, return_predecessors=True
+    )
+    return prefix, lowest_walk(rev, dc, pc, f, key)[1:] + lowest_walk(rev, df, pf, c, key)[1:]
 
 
 def _path_back(pred: np.ndarray, node: int) -> list[int]:

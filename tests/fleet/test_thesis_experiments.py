@@ -84,11 +84,6 @@ def test_experiment_2_serves_every_goal_and_never_enters_r20(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 15, open: rosie2's tour keeps 1.096 m from the two parked robots, just "
-    "beyond the 1.075 m reach, so no conflict arises (the thesis counts 9 in 2.1)",
-)
 @pytest.mark.parametrize("name", ["exp2_local", "exp2_commfree"])
 def test_experiment_2_detects_and_resolves_conflicts(name: str) -> None:
     summary, events, _ = run(name, 60.0)

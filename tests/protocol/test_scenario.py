@@ -147,6 +147,12 @@ BROKEN = [
         "expected one of priority, comm_free",
     ),
     (
+        "bad tie rule",
+        lambda d: d.update(planning={"ties": "random"}),
+        "planning.ties",
+        "expected one of search, lowest, got 'random'",
+    ),
+    (
         "same start",
         lambda d: d["robots"][1].update(start="R7"),
         "robots[1].start",

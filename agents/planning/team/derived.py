@@ -110,7 +110,10 @@ def derived_planner(
     ts = ts if ts is not None else build_transition_system(scenario)
     region = start if start is not None else scenario.robot(derived.robot).start
     product = build_product(ts, nba, ts.state(region, load))
-    return RobotPlanner(task, nba, ts, product, scenario.planning.gamma, derived.robot, blocked)
+    planning = scenario.planning
+    return RobotPlanner(
+        task, nba, ts, product, planning.gamma, derived.robot, blocked, planning.ties
+    )
 
 
 def invariant_planner(scenario: Scenario, robot_id: str) -> RobotPlanner:
