@@ -127,9 +127,10 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
         # The cut-off agent waited for its router (retrying) without spinning.
         spent = (cpu_seconds(cut_off) - cpu0) / (time.monotonic() - wall0)
         assert spent < 0.5, f"rosie1's agent used {spent:.0%} of a core without a router"
+        marks["restart"] = watch.t
         procs.start("router-c-back", routers["c"])
         assert procs.wait_for_output("router-c-back", "router listening", 30), procs.describe()
-        marks["back"] = watch.t
+        marks["back"] = watch.t  # (on a busy machine the agent may be back before this)
         serve(marks["back"], "after the outage")
         assert procs.procs["sim"].poll() is None, procs.describe()
         assert procs.stop("sim") == 0, procs.describe()
@@ -158,7 +159,7 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
     assert stops, events["rosie1"][-5:]
     stop = stops[0]
     assert stop.t - stop.data["last_command"] <= watchdog + 1.0 / scenario.sim.rate + 1e-6
-    last = max(c.t for c in cmds["rosie1"] if c.t < marks["back"])
+    last = max(c.t for c in cmds["rosie1"] if c.t < marks["restart"])
     assert last <= stop.t, (last, stop)  # no command the simulator took after it stopped
     stopped = stopped_after(poses["rosie1"], stop.data["last_command"])
     assert stopped is not None and stopped <= stop.t + 1e-6, (stop, stopped)
@@ -168,7 +169,7 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
     assert resumed is not None and resumed - marks["back"] <= RESUME_WITHIN, (marks, resumed)
     figures["resumed_s"] = round(resumed - marks["back"], 3)
     outage = [e for e in events["rosie1"] if e.data.get("what") == "router lost"]
-    assert outage and outage[0].t >= marks["back"], events["rosie1"][-5:]
+    assert outage and outage[0].t >= marks["restart"], (marks, events["rosie1"][-5:])
     assert "no router for" in procs.output("rosie1"), procs.output("rosie1")[-2000:]
     # The other robot keeps going meanwhile, commanding without a gap, and moves.
     during = [c for c in cmds["rosie0"] if last <= c.t <= marks["back"]]
