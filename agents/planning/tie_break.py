@@ -14,7 +14,7 @@ alone, and reproduces the thesis' routes wherever they are optimal. It is not th
 It decides the optimal plan's routes (`agents.planning.prefix_suffix`); a detour around
 regions a standing body holds (`RobotPlanner.plan_around`) keeps the search's: on
 ``exp2_commfree`` the lowest detour led rosie2 back beside the parked rosie0 again and again
-(42 yields in 185 s against none).
+(47 yields to it in 185 s against none).
 
 The walk back reads only a search's distances and the reverse adjacency: a state ``u`` is a
 predecessor of ``v`` on a shortest route when ``d(u) + w(u, v) = d(v)``; among those it takes
