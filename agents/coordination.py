@@ -28,7 +28,7 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -48,6 +48,7 @@ from agents.replan import (
 )
 from agents.replan.occupancy import STAND_SPEED, Occupancy
 from agents.replan.refuge import REFUGE_DEPTH, REFUGE_TOWARD, refuge_route, who_yields
+from protocol.messages import RobotState
 from protocol.scenario import Scenario
 from protocol.sensing import within_reach
 
@@ -72,6 +73,7 @@ __all__ = [
     "REFUGE_UNSEEN",
     "RETREAT_FRACTION",
     "RETREAT_TRIES",
+    "RIGHT_OF_WAY_ANGLE",
     "SIDESTEP_ANGLES",
     "STALL_LIMIT",
     "WAY_AHEAD",
@@ -111,6 +113,13 @@ every tree found is one, there is no way past and the encounter is a standoff, d
 once (who yields)."""
 AHEAD_ANGLE = math.radians(60.0)
 """[rad] a body within this angle of the way the plan goes is ahead"""
+RIGHT_OF_WAY_ANGLE = math.radians(45.0)
+"""[rad] a robot that gives way to us within this angle of our way is still assumed to come
+at us (`AgentCore.bodies_in_range`): it may have nowhere to go. Measured on the encounter
+suite's priority variants (goal entries in 120 s, lockstep): 30-45 deg keep the corridor
+swap at 8 and the crossing at 19; 60 deg gives the crossing 15, 15 deg the corridor 6, and
+no exception (every angle beside the way) pushes the corridor swap's yielding robot back
+down the corridor, 7."""
 SIDESTEP_ANGLES = (math.radians(45.0), math.radians(30.0), math.radians(60.0))
 """[rad] to the right of the way ahead, tried in turn for the right-hand sidestep"""
 WAY_AHEAD = 3
@@ -375,6 +384,27 @@ class Coordination:
         region = self.ws.region_at(o.x, o.y)
         return region is not None and region in self.occupancy.blocked
 
+    def way(self, x: float, y: float) -> float:
+        """[rad] the heading (world frame) from ``(x, y)`` [m] to where the plan goes: the
+        centre of its step `LOOKAHEAD` ahead."""
+        gx, gy = self.ws.center(self.ex.upcoming(LOOKAHEAD + 1)[-1])
+        return math.atan2(gy - y, gx - x)
+
+    def ahead(self, x: float, y: float, ox: float, oy: float, angle: float = AHEAD_ANGLE) -> bool:
+        """Whether a body at ``(ox, oy)`` is ahead of us at ``(x, y)`` (world, m): within
+        ``angle`` [rad] of the way the plan goes (`way`)."""
+        return abs(_angle(math.atan2(oy - y, ox - x) - self.way(x, y))) <= angle
+
+    def gives_way(self, other: str, neighbours: Mapping[str, RobotState]) -> bool:
+        """Whether robot ``other`` gives way to us (priority mode, 5.1): a lower-priority
+        robot whose broadcast is fresh in ``neighbours``, so its agent is alive, yields and
+        keeps its own safety filter (`agents.control.safety_filter`: its row assumes that we
+        come at it, ours need not assume that it comes at us)."""
+        if not self.priority_mode or other not in neighbours:
+            return False
+        theirs = self.priorities.get(other)
+        return theirs is not None and theirs > self.spec.priority
+
     # -- decisions ---------------------------------------------------------------------------
 
     def _obstacles(self, obs: Observation, active: list[Other]) -> list | None:
@@ -392,7 +422,7 @@ class Coordination:
         self._waiting_since = None
         out = []
         for o in active:
-            if o.id in self.priorities and self.priorities[o.id] > mine and o.id in obs.neighbours:
+            if self.gives_way(o.id, obs.neighbours):
                 continue  # a cooperating lower-priority robot gives way to us
             state = obs.neighbours.get(o.id)
             trajectory = (
@@ -475,14 +505,12 @@ class Coordination:
         give way (`who_yields`: ours is the shorter way out), decided at the encounter's
         onset rather than after the deadlock detector's window; None otherwise."""
         x, y, _ = obs.pose
-        gx, gy = self.ws.center(self.ex.upcoming(LOOKAHEAD + 1)[-1])
-        way = math.atan2(gy - y, gx - x)
         taken = {r for o in obs.others if (r := self.ws.region_at(o.x, o.y)) is not None}
         me = (self.id, self.spec.priority, (x, y))
         for o in active:
             if o.is_human or o.id not in self.priorities:
                 continue
-            if abs(_angle(math.atan2(o.y - y, o.x - x) - way)) > AHEAD_ANGLE:
+            if not self.ahead(x, y, o.x, o.y):
                 continue
             here = {self.ws.region_at(x, y), self.ws.region_at(o.x, o.y)}
             them = (o.id, self.priorities[o.id], (o.x, o.y))
@@ -528,9 +556,8 @@ class Coordination:
         # (heading, length): out of a person's way by as much as it takes first (a short
         # step squeezes past a robot beside us), then by a whole step of the ball.
         steps = [(h, length) for h, need in self._evasions(obs, active) for length in (need, reach)]
-        gx, gy = self.ws.center(self.ex.upcoming(LOOKAHEAD + 1)[-1])
-        way = math.atan2(gy - y, gx - x)
-        if any(abs(_angle(math.atan2(o.y - y, o.x - x) - way)) <= AHEAD_ANGLE for o in active):
+        if any(self.ahead(x, y, o.x, o.y) for o in active):
+            way = self.way(x, y)
             steps += [(way - angle, reach) for angle in SIDESTEP_ANGLES]
         for heading, length in steps:
             target = (x + length * math.cos(heading), y + length * math.sin(heading))

@@ -26,13 +26,14 @@ from typing import Any
 
 from agents.control import Body, BodyTwist, FilterStatus, NavigationMpc, SafetyFilter
 from agents.control.static_obstacles import static_bodies
-from agents.coordination import Coordination, latency
+from agents.coordination import RIGHT_OF_WAY_ANGLE, Coordination, latency
 from agents.executive import Executive
 from agents.observation import Observation, Other
 from agents.planning.errors import PlanningError, UnsatisfiableError
 from agents.planning.planner import RobotPlanner
 from agents.planning.tracking import Belief
 from hil.mixing import MixedInitiative
+from protocol.messages import RobotState
 from protocol.scenario import Scenario
 from protocol.sensing import within_reach
 
@@ -148,22 +149,38 @@ class AgentCore:
         )
 
     def bodies_in_range(
-        self, pose: tuple[float, float, float], others: tuple[Other, ...]
+        self,
+        pose: tuple[float, float, float],
+        others: tuple[Other, ...],
+        neighbours: Mapping[str, RobotState] | None = None,
     ) -> list[Body]:
         """Other bodies the robot senses (`protocol.sensing.within_reach`, the scenario's
-        ``replan.sensing`` rule), as the safety filter takes them."""
+        ``replan.sensing`` rule), as the safety filter takes them. A robot that gives way to
+        us (`Coordination.gives_way`, from the fresh ``neighbours``) and is not ahead of us
+        (within `RIGHT_OF_WAY_ANGLE` of our way) is assumed not to come at us (``max_speed =
+        0``): its own filter keeps its half of the barrier with the full assumed speed, so
+        the two rows still add up to one that holds (the safety filter's two-robot
+        argument), and the robot with the right of way is not slowed by one that yields to
+        it beside its way, as the thesis' Rosie 0 is not (6.3). One ahead keeps the assumed
+        speed: it may have nowhere to go (a corridor), and we would push it back down it."""
         x, y, _ = pose
         reach, rule = self.params.sensing_radius, self.scenario.replan.sensing
         out = []
         for o in others:
             if within_reach(x, y, o.x, o.y, o.radius, reach, rule):
                 velocity = (o.vx, o.vy) if o.tracked else None
+                yields = (
+                    neighbours is not None
+                    and self.coord.gives_way(o.id, neighbours)
+                    and not self.coord.ahead(x, y, o.x, o.y, RIGHT_OF_WAY_ANGLE)
+                )
                 out.append(
                     Body(
                         x=o.x,
                         y=o.y,
                         radius=o.radius,
                         velocity=velocity,
+                        max_speed=0.0 if yields else None,
                         is_human=o.is_human,
                         id=o.id,
                     )
@@ -193,7 +210,7 @@ class AgentCore:
             self._driven = False
             self.coord.abandon()
             self.replan_now()
-        bodies = self.bodies_in_range(obs.pose, obs.others)
+        bodies = self.bodies_in_range(obs.pose, obs.others, obs.neighbours)
         decision = self.coord.step(obs, bodies)
         if decision.command is None:
             cmd, source, trajectory = self._navigate(obs.t, obs.pose, decision.goal)

@@ -317,8 +317,10 @@ class SafetyParams:
     pass_horizon: float = 2.0
     """[s] a command that passes a tracked, walking person at the safe distance or more
     within this horizon (both going on as now) needs no barrier row for that person: the
-    robot may step out of a walk although the distance shrinks meanwhile (re-checked every
-    tick); 0 keeps every row."""
+    robot may step out of a walk although the distance shrinks meanwhile (judged on the
+    command sent, re-checked every tick); a person faster than the robot's flight is got
+    out of the way of for good when some command can (`agents.control.safety_filter`);
+    0 keeps every row."""
 
 
 @dataclass(frozen=True)

@@ -11,13 +11,7 @@ velocity is unknown (``human_speed``); for a tracked person, the speed at which 
 velocity ``v_j`` brings it toward us plus what a person can change within the period,
 ``c_j = -n_j' v_j + human_accel dt + velocity_error`` clipped to ``[0, human_speed]`` (a
 person walking past is not assumed to turn at us at 1 m/s, so the robot may step aside
-instead of fleeing straight ahead of them); unless the `Body` says otherwise. And a
-requested command that takes the robot past a tracked, walking person at the safe distance
-or more (closest approach of the two constant-velocity motions within
-`SafetyParams.pass_horizon`, from a safe distance now) needs no row for that person: getting
-out of someone's walk shrinks the distance for a while, which the distance barrier alone
-would forbid, braking the robot straight ahead of them (re-checked at every tick, so a
-person who turns is a row again):
+instead of fleeing straight ahead of them); unless the `Body` says otherwise:
 
     n_j' R(theta) v_b  >=  b_j = c_j + eps - alpha h_j                          (row j)
 
@@ -47,6 +41,27 @@ one that minimises the worst violation ``max_j (b_j - n_j' R v)`` (closest to th
 among those), and it does not turn (``w = 0``), so the motion over the period is a straight
 line and "never toward" holds over all of it (status ``BRAKE``). ``v = 0`` satisfies those
 rows, so there is always an answer.
+
+Walking people. A command that takes the robot past a tracked, walking person at the safe
+distance or more (closest approach of the two constant-velocity motions within
+`SafetyParams.pass_horizon`, from a safe distance now) may leave that person's row unmet:
+getting out of someone's walk shrinks the distance for a while, which the distance barrier
+alone would forbid, braking the robot straight ahead of them. The rule holds for the command
+sent, not only the one requested (re-checked at every tick, so a person who turns is a row
+again). And a person faster than the robot can flee along their row (their speed plus the
+velocity error, against the box's best speed that way) is *urgent*: fleeing keeps their row
+for a while but they catch up, so among the commands that qualify the filter prefers those
+that miss every urgent person by the safe distance however long both go on (out of their
+line), as soon as one exists, although the request keeps the row. With people in range the
+closest qualifying command is searched among candidates (the request, the QP's solutions with
+one or every person's row left out, the box's edge at 32 headings and at half speed,
+standing still, the request's nearest points on each person's velocity obstacle, and both
+directions across each walk): exact for the rows, a close choice among the passes (status
+``FILTERED``). What this cannot do: no command misses a faster person by ``d_safe`` once
+they are closer than ``d_safe / sin(atan(v_robot / v_person))`` on their line (stepping
+across the walk at ``v_robot`` misses by ``d sin(atan(v_robot / v_person))``; 0.95 m for a
+person at 0.6 m/s behind a robot at 0.49 m/s); the filter then keeps their row, the robot
+flees ahead of them and brakes, and a person who does not stop walks into it.
 
 Solved exactly, not iteratively. With two decision variables the optimum has at most two
 linearly independent active constraints, so it is the request itself, its projection onto
@@ -82,6 +97,22 @@ __all__ = ["Body", "FilterResult", "FilterStatus", "SafetyFilter"]
 
 _FEAS_TOL = 1e-12  # [m/s] rounding accepted on a constraint row by the enumeration
 _DET_TOL = 1e-12  # two constraint lines closer to parallel than this do not cross
+_HEADINGS = 32  # directions on the input box's edge tried as evasions
+
+
+@dataclass(frozen=True, slots=True)
+class _Walker:
+    """A tracked, walking person of a barrier row, as the evasion sees them: ``(px, py)``
+    [m] from them to the robot and their velocity ``(vx, vy)`` [m/s] (world frame), the
+    centre distance ``d_safe`` [m] to keep, and ``urgent``: faster than the robot can flee
+    from them along the row."""
+
+    px: float
+    py: float
+    vx: float
+    vy: float
+    d_safe: float
+    urgent: bool
 
 
 class FilterStatus(enum.Enum):
@@ -180,6 +211,11 @@ class SafetyFilter:
         vm = robot.v_max
         self._box_g = np.array(((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)))
         self._box_b = np.full(4, -vm)
+        heading = np.linspace(0.0, 2.0 * math.pi, _HEADINGS, endpoint=False)
+        edge = np.column_stack((np.cos(heading), np.sin(heading)))
+        edge *= vm / np.max(np.abs(edge), axis=1, keepdims=True)
+        self._perimeter = np.vstack((edge, 0.5 * edge, np.zeros((1, 2))))
+        """body-frame evasion candidates: the box's edge and half of it, and standing still"""
         self._pairs: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def closing_speed(self, body: Body, nx: float = 0.0, ny: float = 0.0) -> float:
@@ -211,17 +247,28 @@ class SafetyFilter:
         if not self.safety.enabled:
             return FilterResult(sat, requested, base, 0, 0.0, math.inf)
 
-        rows = self._rows(x, y, theta, bodies, sat)
+        rows = self._rows(x, y, theta, bodies)
         if not rows:
             return FilterResult(sat, requested, base, 0, 0.0, math.inf)
         min_clear = min(r[3] for r in rows)
-        if all(ax * sat.vx + ay * sat.vy >= b for ax, ay, b, _ in rows):
-            return FilterResult(sat, requested, base, len(rows), 0.0, min_clear)
-
         arr = np.array(rows)
         a, b = arr[:, :2], arr[:, 2]
         ref = np.array((sat.vx, sat.vy))
-        v = self._closest(np.vstack((a, self._box_g)), np.concatenate((b, self._box_b)), ref)
+        walkers = self._walkers(x, y, bodies, arr)
+        if not walkers:
+            if np.all(a @ ref >= b):
+                return FilterResult(sat, requested, base, len(rows), 0.0, min_clear)
+            v = self._closest(np.vstack((a, self._box_g)), np.concatenate((b, self._box_b)), ref)
+        else:
+            one = ref[None, :]
+            stays = self._qualify(theta, a, b, walkers, one) & self._out_of_line(
+                theta, walkers, one
+            )
+            if stays[0]:
+                return FilterResult(sat, requested, base, len(rows), 0.0, min_clear)
+            v = self._evade(theta, arr, walkers, ref)
+            if v is ref:
+                return FilterResult(sat, requested, base, len(rows), 0.0, min_clear)
         if v is not None:
             vx, vy = self.kin.saturate(float(v[0]), float(v[1]), 0.0)[:2]
             return FilterResult(
@@ -245,27 +292,8 @@ class SafetyFilter:
         ``(a_x, a_y)``, bound ``b`` [m/s] and clearance ``h`` [m] per body considered, most
         constraining first (for diagnostics and reference solvers)."""
         x, y, theta = finite3(state)
-        return np.array(self._rows(x, y, theta, bodies), dtype=float).reshape(-1, 4)
-
-    def passes(
-        self, x: float, y: float, theta: float, command: BodyTwist, body: Body, d_safe: float
-    ) -> bool:
-        """Whether ``command`` (body frame) takes the robot at ``(x, y, theta)`` past the
-        walking ``body`` at ``d_safe`` [m] or more within `SafetyParams.pass_horizon`, both
-        keeping their velocities: the closest approach of the relative motion, starting
-        from a safe distance."""
-        horizon = self.safety.pass_horizon
-        if horizon <= 0.0 or body.velocity is None or not body.is_human:
-            return False
-        c, s = math.cos(theta), math.sin(theta)
-        ux = c * command.vx - s * command.vy - body.velocity[0]
-        uy = s * command.vx + c * command.vy - body.velocity[1]
-        px, py = x - body.x, y - body.y
-        if math.hypot(px, py) < d_safe:
-            return False
-        uu = ux * ux + uy * uy
-        tau = 0.0 if uu < 1e-12 else min(max(-(px * ux + py * uy) / uu, 0.0), horizon)
-        return math.hypot(px + ux * tau, py + uy * tau) >= d_safe
+        rows = np.array(self._rows(x, y, theta, bodies), dtype=float).reshape(-1, 5)
+        return rows[:, :4]
 
     def _rows(
         self,
@@ -273,16 +301,15 @@ class SafetyFilter:
         y: float,
         theta: float,
         bodies: Sequence[Body],
-        request: BodyTwist | None = None,
-    ) -> list[tuple[float, float, float, float]]:
-        """Barrier rows ``(a_x, a_y, b, h)``: ``a = R(theta)' n`` (the row in the body frame),
-        most constraining (largest ``b``) first, at most ``max_bodies``; none for a walking
-        person the ``request`` passes at the safe distance (`passes`)."""
+    ) -> list[tuple[float, float, float, float, int]]:
+        """Barrier rows ``(a_x, a_y, b, h, j)``: ``a = R(theta)' n`` (the row in the body
+        frame) of ``bodies[j]``, most constraining (largest ``b``) first, at most
+        ``max_bodies``."""
         c, s = math.cos(theta), math.sin(theta)
         alpha = self.safety.alpha
         sensing = self.robot.sensing_radius
         rows = []
-        for body in bodies:
+        for j, body in enumerate(bodies):
             dx, dy = x - body.x, y - body.y
             d = math.hypot(dx, dy)
             if not math.isfinite(d):
@@ -293,18 +320,157 @@ class SafetyFilter:
                 nx, ny = dx / d, dy / d
             else:  # on top of us: retreat backwards along our heading
                 nx, ny = -c, -s
-            d_safe = (
-                body.clearance
-                if body.clearance is not None
-                else max(self.robot.safe_distance, self.robot.radius + body.radius)
-            )
+            d_safe = self._d_safe(body)
             h = d - d_safe
-            if request is not None and self.passes(x, y, theta, request, body, d_safe):
-                continue
             b = self.closing_speed(body, nx, ny) + self.turn_margin - alpha * h
-            rows.append((nx * c + ny * s, -nx * s + ny * c, b, h))
+            rows.append((nx * c + ny * s, -nx * s + ny * c, b, h, j))
         rows.sort(key=lambda r: -r[2])
         return rows[: self.max_bodies]
+
+    def _d_safe(self, body: Body) -> float:
+        """[m] the centre distance to keep from ``body``."""
+        if body.clearance is not None:
+            return body.clearance
+        return max(self.robot.safe_distance, self.robot.radius + body.radius)
+
+    def _walkers(
+        self, x: float, y: float, bodies: Sequence[Body], rows: np.ndarray
+    ) -> dict[int, _Walker]:
+        """The rows' bodies a command may pass instead of keeping their row: tracked, walking
+        people at the safe distance or more now, by row index."""
+        if self.safety.pass_horizon <= 0.0:
+            return {}
+        out = {}
+        vm = self.robot.v_max
+        for i, (ax, ay, _, _, j) in enumerate(rows.tolist()):
+            body = bodies[int(j)]
+            if not body.is_human or body.velocity is None:
+                continue
+            d_safe = self._d_safe(body)
+            px, py = x - body.x, y - body.y
+            if math.hypot(px, py) < d_safe:
+                continue
+            vx, vy = body.velocity
+            # fleeing along the row at the box's best speed that way cannot outrun them
+            urgent = math.hypot(vx, vy) + self.safety.velocity_error >= vm * (abs(ax) + abs(ay))
+            out[i] = _Walker(px, py, vx, vy, d_safe, urgent)
+        return out
+
+    def _miss(self, walker: _Walker, theta: float, cand: np.ndarray, horizon: float) -> np.ndarray:
+        """[m] how close each body-frame velocity of ``cand`` ``(k, 2)`` takes the robot to
+        ``walker`` within ``horizon`` [s] (may be inf), both keeping their velocities: the
+        closest approach of the relative motion."""
+        c, s = math.cos(theta), math.sin(theta)
+        ux = c * cand[:, 0] - s * cand[:, 1] - walker.vx
+        uy = s * cand[:, 0] + c * cand[:, 1] - walker.vy
+        uu = ux * ux + uy * uy
+        still = uu < 1e-12
+        tau = -(walker.px * ux + walker.py * uy) / np.where(still, 1.0, uu)
+        tau = np.where(still, 0.0, np.clip(tau, 0.0, horizon))
+        return np.hypot(walker.px + ux * tau, walker.py + uy * tau)
+
+    def _evade(
+        self, theta: float, rows: np.ndarray, walkers: dict[int, _Walker], ref: np.ndarray
+    ) -> np.ndarray | None:
+        """The command for a scene with walking people (body frame, m/s): ``ref`` itself
+        (the same object) when it may stay, else the candidate closest to it that meets
+        every row or passes the row's person, preferring those that pass every *urgent*
+        person (one faster than the robot can flee: keeping the distance row alone would
+        end in braking straight ahead of them, which they catch up with), None if no
+        candidate qualifies. Candidates: ``ref``; the closest command meeting every row, one
+        person's row or every person's row left out; the box's edge at 32 headings and at
+        half speed; standing still; and for each person, ``ref``'s nearest points on the
+        boundary of its velocity obstacle (the two tangent legs and the horizon's circle,
+        in the velocity relative to the person) and both directions across the walk."""
+        a, b = rows[:, :2], rows[:, 2]
+        cand = [ref[None, :], self._perimeter]
+        g_all = np.vstack((a, self._box_g))
+        b_all = np.concatenate((b, self._box_b))
+        drops = [(), *((i,) for i in walkers)] + ([tuple(walkers)] if len(walkers) > 1 else [])
+        for drop in drops:
+            keep = np.ones(len(b_all), dtype=bool)
+            keep[list(drop)] = False
+            v = self._closest(g_all[keep], b_all[keep], ref)
+            if v is not None:
+                cand.append(v[None, :])
+        c, s = math.cos(theta), math.sin(theta)
+        for w in walkers.values():
+            cand.append(self._obstacle_boundary(w, c, s, ref))
+        cand = np.vstack(cand)
+        ok = np.all(np.abs(cand) <= self.robot.v_max + _FEAS_TOL, axis=1)
+        ok &= ~np.any(np.isnan(cand), axis=1)
+        ok &= self._qualify(theta, a, b, walkers, cand)
+        if not ok.any():
+            return None
+        k = np.flatnonzero(ok)
+        out_of_line = self._out_of_line(theta, walkers, cand[k])
+        if out_of_line.any():
+            k = k[out_of_line]
+        best = k[np.argmin(np.sum((cand[k] - ref) ** 2, axis=1))]
+        return ref if best == 0 else cand[best]
+
+    def _qualify(
+        self,
+        theta: float,
+        a: np.ndarray,
+        b: np.ndarray,
+        walkers: dict[int, _Walker],
+        cand: np.ndarray,
+    ) -> np.ndarray:
+        """Which body-frame velocities ``cand`` ``(k, 2)`` meet every row ``a v >= b`` or
+        pass the walking person of a row they do not meet (within the pass horizon)."""
+        meets = cand @ a.T >= b - _FEAS_TOL
+        for i, w in walkers.items():
+            meets[:, i] |= self._miss(w, theta, cand, self.safety.pass_horizon) >= w.d_safe
+        return np.all(meets, axis=1)
+
+    def _out_of_line(
+        self, theta: float, walkers: dict[int, _Walker], cand: np.ndarray
+    ) -> np.ndarray:
+        """Which body-frame velocities ``cand`` ``(k, 2)`` miss every urgent walker by their
+        safe distance however long both keep going: out of their line for good (a person
+        faster than the robot's flight would otherwise catch up, at any range)."""
+        out = np.ones(len(cand), dtype=bool)
+        for w in walkers.values():
+            if w.urgent:
+                out &= self._miss(w, theta, cand, math.inf) >= w.d_safe
+        return out
+
+    def _obstacle_boundary(self, w: _Walker, c: float, s: float, ref: np.ndarray) -> np.ndarray:
+        """Body-frame velocities nearest ``ref`` on the boundary of the velocity obstacle of
+        walker ``w`` (relative velocity ``u``: ``|p + u tau| < d_safe`` for some ``tau`` in
+        ``(0, T]``, a cone from the origin around ``-p`` cut by the circle of centre ``-p/T``
+        and radius ``d_safe/T``), just outside it, and the two full-speed directions across
+        the walk; rows of a ``(5, 2)`` array (``nan`` where undefined)."""
+        horizon = self.safety.pass_horizon
+        d = math.hypot(w.px, w.py)
+        out = np.full((5, 2), np.nan)
+        # ref in the world frame, relative to the person
+        ux = c * ref[0] - s * ref[1] - w.vx
+        uy = s * ref[0] + c * ref[1] - w.vy
+        pts = []
+        beta = math.asin(min(w.d_safe / d, 1.0)) + 1e-6
+        ax, ay = -w.px / d, -w.py / d
+        for sign in (1.0, -1.0):  # the legs, rotated slightly outward
+            lx = ax * math.cos(beta) - sign * ay * math.sin(beta)
+            ly = sign * ax * math.sin(beta) + ay * math.cos(beta)
+            t = max(ux * lx + uy * ly, 0.0)
+            pts.append((t * lx, t * ly))
+        cx, cy, r = -w.px / horizon, -w.py / horizon, w.d_safe / horizon * (1.0 + 1e-6)
+        ex, ey = ux - cx, uy - cy
+        e = math.hypot(ex, ey)
+        if e > 1e-12:
+            pts.append((cx + r * ex / e, cy + r * ey / e))
+        for k, (qx, qy) in enumerate(pts):  # back to the robot's velocity, body frame
+            wx, wy = qx + w.vx, qy + w.vy
+            out[k] = (c * wx + s * wy, -s * wx + c * wy)
+        speed = math.hypot(w.vx, w.vy)
+        if speed > 1e-9:  # across the walk, at the box's full speed that way
+            bx, by = (-w.vy * c + w.vx * s) / speed, (w.vy * s + w.vx * c) / speed
+            scale = self.robot.v_max / max(abs(bx), abs(by))
+            out[3] = (scale * bx, scale * by)
+            out[4] = (-scale * bx, -scale * by)
+        return out
 
     def _pair_index(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         pairs = self._pairs.get(k)

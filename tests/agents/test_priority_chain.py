@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from agents.control import FilterStatus
 from agents.core import AgentCore, Observation, Other
 from protocol.messages import RobotState
 from protocol.scenario import parse_scenario
@@ -137,3 +138,32 @@ def test_the_middle_robot_waits_for_the_highest_only_and_plans_clear_of_it() -> 
     obstacles = b.coord._obstacles(Observation(t, pose, (a, c), states), [a, c])
     assert [o.id for o in obstacles] == ["a"]
     assert math.isclose(obstacles[0].clearance, scenario.robot("b").params.safe_distance)
+
+
+def test_the_robot_with_the_right_of_way_is_not_held_back_by_one_that_yields_to_it() -> None:
+    """A (priority 0, in R26 on its way south to R12) senses C (priority 2) 0.75 m to its
+    east, beside its way. With C's fresh broadcast, A's safety filter assumes that C does not
+    come at it (C yields and its own filter keeps its half of the barrier, with the full
+    assumed speed): A drives on south unchanged, and may even close in on C. Without the
+    broadcast C is an uncooperative body and A must back off; C straight ahead on A's way
+    keeps the assumed speed too (it may have nowhere to go). C always assumes that A may
+    come at it."""
+    scenario = open_floor()
+    a, c = AgentCore(scenario, "a", timer=lambda: 0.0), AgentCore(scenario, "c")
+    pose_a, pose_c = (1.0, 1.0, -math.pi / 2), (1.75, 1.0, 0.0)  # A faces south
+    c_state = RobotState(T0, 100, "c", *pose_c, "R27", "navigate", 2, ())
+    a_state = RobotState(T0, 100, "a", *pose_a, "R26", "navigate", 0, ())
+    beside, ahead = Other("c", 1.75, 1.0), Other("c", 1.0, 0.25)
+    [yielding] = a.bodies_in_range(pose_a, (beside,), {"c": c_state})
+    [silent] = a.bodies_in_range(pose_a, (beside,), {})
+    [in_the_way] = a.bodies_in_range(pose_a, (ahead,), {"c": c_state})
+    [right_of_way] = c.bodies_in_range(pose_c, (Other("a", 1.0, 1.0),), {"a": a_state})
+    assert yielding.max_speed == 0.0
+    assert silent.max_speed is None and in_the_way.max_speed is None
+    assert right_of_way.max_speed is None
+    south, toward_c = (0.35, 0.0, 0.0), (0.0, 0.35, 0.0)  # body frame: +y is east
+    assert a.shield.solve(pose_a, south, [yielding]).status is FilterStatus.PASS
+    assert a.shield.solve(pose_a, south, [silent]).status is FilterStatus.FILTERED
+    assert a.shield.solve(pose_a, toward_c, [yielding]).command.vy >= 0.25
+    assert a.shield.solve(pose_a, toward_c, [silent]).command.vy < 0.0
+    assert c.shield.solve(pose_c, (-0.35, 0.0, 0.0), [right_of_way]).command.vx > 0.0

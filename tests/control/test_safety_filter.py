@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from agents.control.errors import SettingsError, StateError
-from agents.control.kinematics import BodyTwist, world_to_body
+from agents.control.kinematics import BodyTwist, body_to_world, world_to_body
 from agents.control.safety_filter import Body, FilterStatus, SafetyFilter
 from protocol.scenario import Scenario
 
@@ -223,17 +223,24 @@ def _at(me: tuple[float, float, float], other: tuple[float, ...], speed: float, 
         (0.3, 0.35, 0.35),  # turning at full rate while driving at the other
     ],
 )
+@pytest.mark.parametrize("b_yields", [False, True])
 def test_two_robots_driven_head_on_at_full_speed_keep_the_safe_distance(
-    exp1: Scenario, hold, heading, speed, w
+    exp1: Scenario, hold, heading, speed, w, b_yields
 ):
+    """Also when ``a`` has the right of way and assumes that ``b`` does not come at it
+    (``max_speed = 0``, as an agent takes a robot that gives way to it): ``b``'s row, with
+    the full assumed speed, makes up for it."""
     safe = exp1.defaults.safe_distance
     fa = SafetyFilter(exp1.defaults, exp1.safety, DT)
     fb = SafetyFilter(exp1.defaults, exp1.safety, DT)
     a = (-1.5, 0.02, heading)
     b = (1.5, -0.02, heading + math.pi)
     dmin, acted = math.inf, 0
+    b_speed = 0.0 if b_yields else None
     for _ in range(100):
-        ra = fa.solve(a, fa.kin.saturate(*_at(a, b, speed, w)), [Body(b[0], b[1])])
+        ra = fa.solve(
+            a, fa.kin.saturate(*_at(a, b, speed, w)), [Body(b[0], b[1], max_speed=b_speed)]
+        )
         rb = fb.solve(b, fb.kin.saturate(*_at(b, a, speed, w)), [Body(a[0], a[1])])
         acted += ra.modified
         pa, pb = hold(a, ra.command, DT), hold(b, rb.command, DT)
@@ -330,3 +337,117 @@ def test_the_barrier_holds_between_ticks_against_a_random_adversary(exp1: Scenar
                 other = other + 0.01 * c * v / np.linalg.norm(v)
                 assert math.hypot(p[0] - other[0], p[1] - other[1]) >= safe
             state = tuple(path[-1])
+
+
+# -- walking people: passing them instead of keeping their row -------------------------------
+
+
+def _miss(state, command, person, velocity, horizon: float) -> float:
+    """[m] the closest approach of the robot holding body twist ``command`` from ``state`` and
+    a person walking at ``velocity`` (world) from ``person``, within ``horizon`` [s]."""
+    vx, vy = body_to_world(state[2], command[0], command[1])
+    px, py = state[0] - person[0], state[1] - person[1]
+    ux, uy = vx - velocity[0], vy - velocity[1]
+    uu = ux * ux + uy * uy
+    tau = 0.0 if uu < 1e-12 else min(max(-(px * ux + py * uy) / uu, 0.0), horizon)
+    return math.hypot(px + ux * tau, py + uy * tau)
+
+
+def _row_met_or_passed(shield: SafetyFilter, state, command, body: Body) -> bool:
+    """Whether ``command`` meets ``body``'s barrier row or, for a tracked, walking person at
+    the safe distance or more, takes the robot past them at it within the pass horizon."""
+    rows = shield.barrier_rows(state, [body])
+    if not len(rows) or rows[0, :2] @ command[:2] >= rows[0, 2] - 1e-9:
+        return True
+    safe = max(shield.robot.safe_distance, shield.robot.radius + body.radius)
+    if not body.is_human or body.velocity is None:
+        return False
+    if math.hypot(state[0] - body.x, state[1] - body.y) < safe:
+        return False
+    horizon = shield.safety.pass_horizon
+    return _miss(state, command, (body.x, body.y), body.velocity, horizon) >= safe - 1e-9
+
+
+def test_the_pass_rule_holds_for_the_command_sent_not_only_the_request(
+    shield: SafetyFilter,
+) -> None:
+    """The request passes the person 0.8 m behind (walking after the robot at 0.5 m/s, the
+    request fleeing on the diagonal), but a robot up ahead makes the filter change it: the
+    command sent must then pass the person too, or keep their row. The filter used to drop
+    the person's row for the request and send the other robot's projection, which does
+    neither (it slows down in front of the person)."""
+    state = (0.0, 0.0, 0.0)
+    u = np.array((0.76, 0.66)) / math.hypot(0.76, 0.66)
+    person = Body(-0.706, -0.375, radius=0.25, is_human=True, velocity=tuple(0.5 * u))
+    robot = Body(0.55, 0.75)
+    request = (0.35, 0.35, 0.0)
+    assert _row_met_or_passed(shield, state, request, person)
+    assert not _row_met_or_passed(shield, state, request, robot)
+    out = shield.solve(state, request, [person, robot])
+    assert out.status is FilterStatus.FILTERED
+    command = (out.command.vx, out.command.vy)
+    assert _row_met_or_passed(shield, state, command, person), out
+    assert _row_met_or_passed(shield, state, command, robot), out
+
+
+def test_every_command_meets_each_row_or_passes_its_walking_person(shield: SafetyFilter):
+    """Random scenes of walking people and robots around the robot: unless it brakes, the
+    command keeps every robot's row, and every person's row or passes them."""
+    rng = np.random.default_rng(21)
+    checked = evaded = 0
+    for _ in range(400):
+        theta = rng.uniform(-math.pi, math.pi)
+        state = (0.0, 0.0, theta)
+        bodies = []
+        for k in range(rng.integers(1, 5)):
+            a = rng.uniform(-math.pi, math.pi)
+            pos = rng.uniform(0.62, 1.0) * np.array((math.cos(a), math.sin(a)))
+            if k % 2 == 0:  # a person walking at 0.2-0.9 m/s, roughly at the robot
+                heading = a + math.pi + rng.normal(0.0, 0.6)
+                v = rng.uniform(0.2, 0.9) * np.array((math.cos(heading), math.sin(heading)))
+                bodies.append(Body(*pos, radius=0.25, is_human=True, velocity=tuple(v)))
+            else:
+                bodies.append(Body(*pos))
+        request = rng.uniform(-0.35, 0.35, 3)
+        out = shield.solve(state, request, bodies)
+        if out.status is FilterStatus.BRAKE:
+            continue
+        command = (out.command.vx, out.command.vy)
+        assert max(abs(command[0]), abs(command[1])) <= 0.35 + 1e-12
+        for body in bodies:
+            assert _row_met_or_passed(shield, state, command, body), (out, body)
+        rows = shield.barrier_rows(state, bodies)
+        evaded += bool(np.any(rows[:, :2] @ command < rows[:, 2] - 1e-9))
+        checked += 1
+    assert checked > 250
+    assert evaded > 20  # commands that pass a person whose row they do not meet
+
+
+@pytest.mark.parametrize(
+    "speed,theta,offset",
+    [(0.6, 0.3, 0.1), (0.8, 0.3, 0.1), (0.8, -1.0, 0.1), (0.6, 0.0, 0.1)],
+)
+def test_a_faster_person_walking_after_the_robot_is_stepped_away_from(
+    exp1: Scenario, hold, speed, theta, offset
+):
+    """A person walking at 0.6-0.8 m/s (faster than the robot's 0.49 m/s) along the robot's
+    requested course, from 0.9 m behind it, 0.1 m off their line: the robot gets out of
+    their line and they pass at the safe distance. The filter used to keep their row while
+    fleeing kept it, then brake straight ahead of them: least distances 0.13-0.57 m, three of
+    these four runs touched (the radii sum to 0.525 m)."""
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    u = np.array((1.0, 1.0)) / math.sqrt(2.0)
+    state = (0.0, 0.0, theta)
+    person = -0.9 * u + offset * np.array((-u[1], u[0]))
+    dmin = math.inf
+    for _ in range(100):
+        request = (*world_to_body(state[2], 0.35, 0.35), 0.0)
+        walker = Body(*person, radius=0.25, is_human=True, velocity=tuple(speed * u))
+        out = shield.solve(state, request, [walker])
+        path = hold(state, out.command, DT)
+        for i, p in enumerate(path):
+            q = person + speed * 0.01 * (i + 1) * u
+            dmin = min(dmin, math.hypot(p[0] - q[0], p[1] - q[1]))
+        person = person + speed * DT * u
+        state = tuple(path[-1])
+    assert dmin >= exp1.defaults.safe_distance - 1e-6

@@ -4,6 +4,8 @@ mixing, safety filter, the simulated world).
 
 * experiment 2 (6.4): every goal visited, the forbidden R20 never entered, conflicts
   detected and resolved (the thesis counts 9 in 2.1);
+* experiment 1.2 (6.3) under the centre sensing rule: a person walking at random at 0.5 m/s,
+  faster than the robots, is never touched (it once was, by a robot fleeing ahead of them);
 * experiment 3 (6.5): the driven robot's goals visited and its heading restored after the
   operator's spin; in the trap variant the driven robot never enters the forbidden R24,
   however the operator pushes; with two robots driven, every goal still visited.
@@ -11,6 +13,7 @@ mixing, safety filter, the simulated world).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -25,11 +28,15 @@ from protocol.scenario import load_scenario
 
 @functools.cache
 def run(
-    name: str, seconds: float, watch: str | None = None
+    name: str, seconds: float, watch: str | None = None, sensing: str | None = None
 ) -> tuple[dict, list[Event], list[tuple]]:
-    """Lockstep for ``seconds`` of sim time: the summary, every event, and the true pose
-    (t, x, y, yaw) of robot ``watch`` each step."""
+    """Lockstep for ``seconds`` of sim time (``sensing``: the rule instead of the
+    scenario's): the summary, every event, and the true pose (t, x, y, yaw) of robot
+    ``watch`` each step."""
     scenario = load_scenario(name)
+    if sensing is not None:
+        replan = dataclasses.replace(scenario.replan, sensing=sensing)
+        scenario = dataclasses.replace(scenario, replan=replan)
     lock = LockstepRun(scenario)
     metrics = RunMetrics(scenario, task_monitor_factory())
     events: list[Event] = []
@@ -90,6 +97,21 @@ def test_experiment_2_detects_and_resolves_conflicts(name: str) -> None:
     assert summary["encounters"] >= 1  # the thesis: 9 in 185 s ...
     replans = [e for e in events if e.kind == "replan" and e.data.get("reason") == "conflict"]
     assert replans  # ... each resolved by a local trajectory
+
+
+@pytest.mark.slow
+def test_experiment_1_2_under_the_centre_rule_the_walking_person_is_never_touched() -> None:
+    """Before the safety filter judged its pass rule on the command it sends (not the
+    request) and looked for commands that get out of a faster person's line, rosie0 fled
+    straight ahead of the person at 0.49 m/s, was turned by rosie1's row and touched at
+    t = 103.7 s (least distance 0.516 m, the radii sum to 0.525 m)."""
+    summary, _, _ = run("exp1_commfree_human", 120.0, sensing="centre")
+    assert summary["collisions"] == 0, summary
+    assert summary["min_distance"]["robot_human"] > 0.525
+    assert summary["encounters"] >= 5  # the thesis: 14 in 120 s
+    for rid, r in summary["robots"].items():
+        assert r["violations"] == 0, (rid, r)
+        assert r["goal_entries"] >= 10, (rid, r)
 
 
 @pytest.mark.slow
