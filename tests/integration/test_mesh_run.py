@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from agents.node import LINK_POLL
 from fleet.processes import cpu_seconds
 from fleet.recording import read_recording
 from fleet.report import summarize
@@ -168,8 +169,13 @@ def test_run_across_a_router_mesh_survives_a_router_outage(
     resumed = moving_after(poses["rosie1"], marks["back"])
     assert resumed is not None and resumed - marks["back"] <= RESUME_WITHIN, (marks, resumed)
     figures["resumed_s"] = round(resumed - marks["back"], 3)
+    # The report is sent once the router is back, stamped with the agent's sim clock, which
+    # stood still while it was cut off (no clock messages): so it is judged by the length
+    # it reports, at least the outage's (sim x1; the link is polled every LINK_POLL).
     outage = [e for e in events["rosie1"] if e.data.get("what") == "router lost"]
-    assert outage and outage[0].t >= marks["restart"], (marks, events["rosie1"][-5:])
+    assert outage and outage[0].t >= marks["kill"], (marks, events["rosie1"][-5:])
+    cut = marks["restart"] - marks["kill"] - 2 * LINK_POLL
+    assert outage[0].data["seconds"] >= cut, (marks, outage)
     assert "no router for" in procs.output("rosie1"), procs.output("rosie1")[-2000:]
     # The other robot keeps going meanwhile, commanding without a gap, and moves.
     during = [c for c in cmds["rosie0"] if last <= c.t <= marks["back"]]
