@@ -123,6 +123,8 @@ class AgentNode:
         self.rejected: dict[str, list] = {}
         self.tick_ms: deque[float] = deque(maxlen=10_000)
         self.latency_ms: deque[float] = deque(maxlen=10_000)
+        self.waited_out = 0
+        """ticks whose own pose did not come within two mocap periods of their start"""
         self.seq = 0
         self.ticks = self.late_ticks = 0
         self._pubs: dict[str, object] = {}
@@ -387,7 +389,9 @@ class AgentNode:
             # (latency = the core's work, not the pose's age); a missing sample only delays
             # the tick by two mocap periods, then the core sees a stale pose and stops.
             self._fresh_pose.clear()
-            self._fresh_pose.wait(2 * pose_period / max(getattr(self.clock, "speed", 1.0), 1e-3))
+            in_time = self._fresh_pose.wait(
+                2 * pose_period / max(getattr(self.clock, "speed", 1.0), 1e-3)
+            )
             now = self.clock.now()
             obs, arrival = self.observe(now)
             t0 = time.perf_counter()
@@ -420,7 +424,13 @@ class AgentNode:
                     saved = key
             t1 = time.perf_counter()
             self.tick_ms.append((t1 - t0) * 1e3)
-            if arrival is not None and obs.pose is not None:
+            # pose->cmd_vel answers "how soon after a pose comes is it answered": measured on
+            # the ticks whose pose came in time; a tick that waited out the pose (a late
+            # frame, the simulator gone) is counted on its own instead of as a latency of
+            # the wait (`timing`).
+            if not in_time:
+                self.waited_out += 1
+            elif arrival is not None and obs.pose is not None:
                 self.latency_ms.append((t1 - arrival) * 1e3)
             if now >= next_report:
                 next_report = now + 1.0
@@ -451,7 +461,8 @@ class AgentNode:
         )
         return (
             f"{len(self.tick_ms)} ticks; step p50 {tick[0]:.2f} ms p99 {tick[1]:.2f} ms; "
-            f"pose->cmd_vel p50 {lat[0]:.2f} ms p99 {lat[1]:.2f} ms"
+            f"pose->cmd_vel p50 {lat[0]:.2f} ms p99 {lat[1]:.2f} ms; "
+            f"{self.waited_out} waited out the pose"
         )
 
 

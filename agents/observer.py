@@ -23,7 +23,14 @@ from protocol.clock import CLOCK_SKEW, is_fresh
 from protocol.messages import Event, Message, MocapFrame, Plan, Pose, RobotState, Teleop, Twist
 from protocol.scenario import Scenario
 
-__all__ = ["HUMAN_RADIUS", "STALE_OTHER", "STALE_POSE", "ObservationBuilder", "tick_messages"]
+__all__ = [
+    "HUMAN_RADIUS",
+    "STALE_OTHER",
+    "STALE_POSE",
+    "MocapIntake",
+    "ObservationBuilder",
+    "tick_messages",
+]
 
 STALE_POSE = 0.3
 """[s] the robot stops when its own pose is older than this."""
@@ -33,23 +40,16 @@ HUMAN_RADIUS = 0.25
 """[m] radius assumed for tracked bodies the scenario does not know (a person with a marker)."""
 
 
-class ObservationBuilder:
-    """Keeps the latest inputs of one agent and builds its observation at a given time."""
+class MocapIntake:
+    """The mocap side of an observation: a `BodyTracker` fed pose by pose or frame by frame.
 
-    def __init__(self, scenario: Scenario, robot_id: str) -> None:
-        self.scenario = scenario
-        self.id = robot_id
-        self.priority_mode = scenario.coordination == "priority"
-        self.radius = {r.id: r.params.radius for r in scenario.robots} | {
-            h.id: h.radius for h in scenario.humans
-        }
-        self.humans = {h.id for h in scenario.humans}
-        self.robots = {r.id for r in scenario.robots}
+    Builders that receive the same stream may share one: the lockstep runner's agents all
+    take every frame at the same instants, so one intake tracks every body for all of them
+    (one tracker update per frame instead of one per agent) and each observes what its own
+    would have given it."""
+
+    def __init__(self) -> None:
         self.tracker = BodyTracker()
-        self.states: dict[str, RobotState] = {}
-        self.teleop: Teleop | None = None
-        self.estop = False
-        self.lost: set[str] = set()
         self._earliest_anchor = -float("inf")
         """[s] the earliest velocity baseline of the bodies tracked in the last frame taken"""
         self._last_frame: MocapFrame | None = None
@@ -81,6 +81,42 @@ class ObservationBuilder:
             frame.bodies, frame.t, frame.x, frame.y, frame.yaw, frame.tracked
         )
 
+    def columns(self) -> tuple[list, ...]:
+        """Every body's estimate up to the newest frame (`BodyTracker.columns`)."""
+        if self._pending is not None:
+            self._take_frame(self._pending)
+        return self.tracker.columns()
+
+
+class ObservationBuilder:
+    """Keeps the latest inputs of one agent and builds its observation at a given time;
+    ``mocap``: an intake shared with other builders fed the same stream (default: its own)."""
+
+    def __init__(self, scenario: Scenario, robot_id: str, mocap: MocapIntake | None = None) -> None:
+        self.scenario = scenario
+        self.id = robot_id
+        self.priority_mode = scenario.coordination == "priority"
+        self.radius = {r.id: r.params.radius for r in scenario.robots} | {
+            h.id: h.radius for h in scenario.humans
+        }
+        self.humans = {h.id for h in scenario.humans}
+        self.robots = {r.id for r in scenario.robots}
+        self.mocap = MocapIntake() if mocap is None else mocap
+        self.states: dict[str, RobotState] = {}
+        self.teleop: Teleop | None = None
+        self.estop = False
+        self.lost: set[str] = set()
+
+    @property
+    def tracker(self) -> BodyTracker:
+        return self.mocap.tracker
+
+    def on_pose(self, pose: Pose) -> None:
+        self.mocap.on_pose(pose)
+
+    def on_frame(self, frame: MocapFrame) -> None:
+        self.mocap.on_frame(frame)
+
     def on_state(self, state: RobotState) -> None:
         if state.robot != self.id:
             self.states[state.robot] = state
@@ -96,34 +132,34 @@ class ObservationBuilder:
 
     def build(self, now: float) -> Observation:
         """The observation at clock time ``now`` [s]."""
-        if self._pending is not None:
-            self._take_frame(self._pending)
-        bodies = self.tracker.snapshot()
-        own = bodies.pop(self.id, None)
+        ids, ts, xs, ys, yaws, vxs, vys, trackeds = self.mocap.columns()
+        own = ids.index(self.id) if self.id in ids else None
         pose = None
         problem = ""
         if own is None:
             problem = "no pose yet"
-        elif not own.tracked:
+        elif not trackeds[own]:
             problem = "untracked"
-        elif is_fresh(now, own.t, STALE_POSE):
-            pose = (own.x, own.y, own.yaw)
-        elif own.t > now:
-            problem = f"stamped {own.t - now:.3f} s ahead (clock skew over {CLOCK_SKEW} s)"
+        elif is_fresh(now, ts[own], STALE_POSE):
+            pose = (xs[own], ys[own], yaws[own])
+        elif ts[own] > now:
+            problem = f"stamped {ts[own] - now:.3f} s ahead (clock skew over {CLOCK_SKEW} s)"
         else:
-            problem = f"{now - own.t:.3f} s old"
+            problem = f"{now - ts[own]:.3f} s old"
         others = []
-        for b in bodies.values():
-            fresh = b.tracked and is_fresh(now, b.t, STALE_OTHER)
+        for i, body in enumerate(ids):
+            if i == own:
+                continue
+            fresh = trackeds[i] and is_fresh(now, ts[i], STALE_OTHER)
             others.append(
                 Other(
-                    b.id,
-                    b.x,
-                    b.y,
-                    b.vx if fresh else 0.0,
-                    b.vy if fresh else 0.0,
-                    self.radius.get(b.id, HUMAN_RADIUS),
-                    b.id in self.humans or b.id not in self.robots,
+                    body,
+                    xs[i],
+                    ys[i],
+                    vxs[i] if fresh else 0.0,
+                    vys[i] if fresh else 0.0,
+                    self.radius.get(body, HUMAN_RADIUS),
+                    body in self.humans or body not in self.robots,
                     fresh,
                 )
             )

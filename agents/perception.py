@@ -182,13 +182,16 @@ class BodyTracker:
         return None if i is None or not self._known[i] else self._estimate(i)
 
     def snapshot(self) -> dict[str, BodyEstimate]:
+        return {e[0]: BodyEstimate(*e) for e in zip(*self.columns(), strict=True)}
+
+    def columns(self) -> tuple[list, ...]:
+        """The estimates of every body with a pose so far, as the columns of `BodyEstimate`
+        (id, t, x, y, yaw, vx, vy, tracked), plain Python values: what `snapshot` holds,
+        without an object per body (an agent reads every body at every tick)."""
         n = len(self._ids)
-        ids, known = self._ids, self._known[:n].tolist()
-        cols = (self._t, self._x, self._y, self._yaw, self._vx, self._vy)
-        t, x, y, yaw, vx, vy = (c[:n].tolist() for c in cols)
-        tracked = self._tracked[:n].tolist()
-        return {
-            ids[i]: BodyEstimate(ids[i], t[i], x[i], y[i], yaw[i], vx[i], vy[i], tracked[i])
-            for i in range(n)
-            if known[i]
-        }
+        known = self._known[:n]
+        cols = (self._t, self._x, self._y, self._yaw, self._vx, self._vy, self._tracked)
+        if known.all():
+            return (list(self._ids), *(c[:n].tolist() for c in cols))
+        ids = [b for b, k in zip(self._ids, known.tolist(), strict=True) if k]
+        return (ids, *(c[:n][known].tolist() for c in cols))

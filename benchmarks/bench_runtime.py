@@ -10,8 +10,10 @@ regions of its own; robots start spread out), then
   (sim seconds per wall second; >= 1 means the fleet runs in real time in one process);
 * **distributed**: starts a router, the simulator at speed 1 and one agent process per robot
   (no recorder, which is measured separately by the runtime tests), lets it run, then reads
-  every agent's own timing line (ticks, core step and mocap-pose -> cmd_vel latency p50/p99)
-  and its peak resident memory (``VmHWM``), the CPU share of every process while the fleet
+  every agent's own timing line (ticks, core step and mocap-pose -> cmd_vel latency p50/p99
+  over the ticks whose pose came in time, and how many ticks waited out their pose: two
+  mocap periods without one, e.g. a late frame or the simulator's end) and its peak
+  resident memory (``VmHWM``), the CPU share of every process while the fleet
   ran (``/proc/<pid>/stat``, % of one core), and the simulator's achieved rate. "Real time"
   means: the simulator kept its clock (no lag warning, achieved factor >= 0.97), every agent
   ticked at >= 97 % of 10 Hz, and its pose -> cmd_vel p99 stayed under 100 ms.
@@ -83,7 +85,7 @@ def lockstep(scenario_path: Path, seconds: float, out: Path) -> dict:
 
 _TIMING = re.compile(
     r"(\d+) ticks; step p50 ([\d.]+) ms p99 ([\d.]+) ms; "
-    r"pose->cmd_vel p50 ([\d.na]+) ms p99 ([\d.na]+) ms"
+    r"pose->cmd_vel p50 ([\d.na]+) ms p99 ([\d.na]+) ms; (\d+) waited out the pose"
 )
 
 
@@ -137,7 +139,7 @@ def distributed(scenario_path: Path, n: int, seconds: float, logs: Path) -> dict
         for i in range(n):
             children.stop(f"r{i}")
         children.stop_all()
-    ticks, step99, lat50, lat99 = [], [], [], []
+    ticks, step99, lat50, lat99, waited = [], [], [], [], []
     for i in range(n):
         m = _TIMING.search(children.children[f"r{i}"].output(400))
         if m:
@@ -145,6 +147,7 @@ def distributed(scenario_path: Path, n: int, seconds: float, logs: Path) -> dict
             step99.append(float(m.group(3)))
             lat50.append(float(m.group(4)) if m.group(4) != "nan" else float("nan"))
             lat99.append(float(m.group(5)) if m.group(5) != "nan" else float("nan"))
+            waited.append(int(m.group(6)))
     lagged = "cannot keep up" in sim_log
     expected_ticks = seconds * 10
     mem = [v for v in memory.values() if v is not None]
@@ -162,6 +165,7 @@ def distributed(scenario_path: Path, n: int, seconds: float, logs: Path) -> dict
         "step_p99_ms_max": max(step99) if step99 else None,
         "latency_p50_ms_median": sorted(lat50)[len(lat50) // 2] if lat50 else None,
         "latency_p99_ms_max": max(lat99) if lat99 else None,
+        "waited_out_max": max(waited) if waited else None,
         "peak_rss_mb_max": round(max(mem), 1) if mem else None,
         "peak_rss_mb_mean": round(sum(mem) / len(mem), 1) if mem else None,
         "cpu_pct_per_agent_mean": _mean([v for k, v in cpu.items() if k.startswith("r")]),
@@ -208,7 +212,8 @@ def main() -> int:
                 f"{n:3d} robots: lockstep x{ls['realtime_factor']} real time; distributed "
                 f"{verdict} (ticks min {dist['ticks_min']}/{dist['ticks_expected']}, "
                 f"pose->cmd_vel p50 {dist['latency_p50_ms_median']} ms "
-                f"p99 max {dist['latency_p99_ms_max']} ms, step p99 max {dist['step_p99_ms_max']} "
+                f"p99 max {dist['latency_p99_ms_max']} ms, ticks that waited out the pose max "
+                f"{dist['waited_out_max']}, step p99 max {dist['step_p99_ms_max']} "
                 f"ms, peak RSS max {dist['peak_rss_mb_max']} MB, CPU per agent "
                 f"{dist['cpu_pct_per_agent_mean']} %, sim {dist['cpu_pct_sim']} %)",
                 flush=True,

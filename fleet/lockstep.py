@@ -5,13 +5,16 @@ every ``1 / control.rate`` s each robot's `AgentCore` ticks on the observation i
 have built (`agents.observer`, from the same mocap poses, neighbour states, liveliness and
 e-stop), and its outputs are the messages its node would have published. Everything is
 encoded and recorded as on the bus, so the run directory holds the same ``run.mcap`` and
-``summary.json`` as a distributed run. Two runs with the same seed make the same
-recording and summary; re-planning latencies are not measured here (``replan_ms`` is null):
-they depend on the machine, and the distributed runner and the benchmarks measure them.
+``summary.json`` as a distributed run (the summary is computed while the run goes, from the
+samples as the recording holds them: what `fleet.report.summarize` reads back from it). Two
+runs with the same seed make the same recording and summary; re-planning latencies are not
+measured here (``replan_ms`` is null): they depend on the machine, and the distributed runner
+and the benchmarks measure them.
 
 Simplifications against the distributed runner, all in the direction of determinism:
 commands take effect at the next world step (no transport delay) and agents tick in robot
-order at the same instant.
+order at the same instant. Since every agent takes every mocap frame at the same instants,
+one `agents.observer.MocapIntake` tracks the bodies for all of them.
 """
 
 from __future__ import annotations
@@ -21,16 +24,17 @@ import time
 from pathlib import Path
 
 from agents.core import AgentCore
-from agents.observer import ObservationBuilder, tick_messages
+from agents.observer import MocapIntake, ObservationBuilder, tick_messages
 from agents.planning.team.team_planner import TeamPlanner
 from agents.team_member import TeamMember
 from fleet.metrics import RunMetrics
-from fleet.recording import RecordingWriter, read_recording
-from fleet.report import summarize
+from fleet.recording import RecordingWriter
+from fleet.report import task_monitor_factory
+from fleet.scene import to_ns
 from hil.script import load_script
 from hil.teleop import TeleopStream
 from protocol import keys
-from protocol.messages import Clock, Event, Message, MocapFrame, Pose, encode
+from protocol.messages import Clock, Event, Message, MocapFrame, Pose, decode, encode
 from protocol.scenario import Scenario
 from sim.world import World
 
@@ -65,7 +69,11 @@ class LockstepRun:
             )
             for r in scenario.robots
         }
-        self.inputs = {r.id: ObservationBuilder(scenario, r.id) for r in scenario.robots}
+        # Every agent takes every frame at the same instants: one mocap intake serves all.
+        self.mocap = MocapIntake()
+        self.inputs = {
+            r.id: ObservationBuilder(scenario, r.id, self.mocap) for r in scenario.robots
+        }
         self.seq = dict.fromkeys(self.cores, 0)
         self.ns = scenario.namespace
         self.sim_dt = 1.0 / scenario.sim.rate
@@ -146,8 +154,7 @@ class LockstepRun:
         t = self.world.t
         poses = self.world.poses()
         frame = MocapFrame.of(t, poses)
-        for b in self.inputs.values():
-            b.on_frame(frame)
+        self.mocap.on_frame(frame)
         for p in poses:
             sink(keys.mocap(self.ns, p.body), Pose(t, p.body, p.x, p.y, p.yaw, p.tracked))
         sink(keys.clock(self.ns), Clock(t, 1.0))  # no real-time factor in lockstep
@@ -164,7 +171,10 @@ def run_lockstep(
     """Run, record into ``out/run.mcap`` and return the summary."""
     duration = scenario.duration if duration is None else duration
     run = LockstepRun(scenario, seed)
-    progress = RunMetrics(scenario)
+    # The figures of summary.json, fed live as `summarize` would feed them from the
+    # recording: the same samples in the same order, decoded from the same bytes, at their
+    # log times (`tests/fleet/test_lockstep.py` checks the two summaries are equal).
+    metrics = RunMetrics(scenario, task_monitor_factory())
     writer = RecordingWriter(
         out / "run.mcap",
         scenario,
@@ -178,8 +188,11 @@ def run_lockstep(
     )
 
     def sink(key: str, message: Message) -> None:
-        writer.write(key, encode(message), run.world.t)
-        progress.feed(key, message, run.world.t)
+        payload = encode(message)
+        # A pose is flat: it decodes to an equal pose (and it is most of the samples).
+        recorded = message if type(message) is Pose else decode(payload)
+        writer.write_decoded(key, payload, run.world.t, recorded)
+        metrics.feed(key, recorded, to_ns(run.world.t) / 1e9)
 
     t0 = time.perf_counter()
     next_print = 10.0
@@ -188,7 +201,7 @@ def run_lockstep(
             run.step(sink)
             if not quiet and run.world.t >= next_print:
                 next_print += 10.0
-                print(progress.progress_line(), flush=True)
+                print(metrics.progress_line(), flush=True)
     finally:
         writer.finish()
     wall = time.perf_counter() - t0
@@ -198,5 +211,4 @@ def run_lockstep(
         wall,
         run.world.t / max(wall, 1e-9),
     )
-    # The same summary code as a distributed run: from the recording alone.
-    return summarize(read_recording(out / "run.mcap"))
+    return metrics.summary()

@@ -60,7 +60,7 @@ from protocol import keys
 from protocol.messages import Event, Message, MocapFrame, Pose, RobotState
 from protocol.scenario import Scenario
 
-__all__ = ["RobotMetrics", "RunMetrics", "percentiles"]
+__all__ = ["Proximity", "RobotMetrics", "RunMetrics", "percentiles"]
 
 PAIR_WINDOW = 0.05
 """[s] two poses closer in time than this are compared for the least distance."""
@@ -140,6 +140,107 @@ TaskMonitorFactory = Callable[[Scenario, str], Any]
 no planner to be tested."""
 
 
+class Proximity:
+    """Least centre distances between bodies, from their latest poses.
+
+    Poses come one at a time (`add`); pairs are compared when the stamp changes (`flush`), so
+    the bodies of a mocap frame, which share a stamp, are compared once per frame: N x N in a
+    few array operations when the fleet is large, in plain floats when it is small (where
+    NumPy's per-call cost is the larger one). Two poses are compared when their stamps are at
+    most `PAIR_WINDOW` apart. Robots come first in ``bodies`` (the first ``n_robots``); pairs
+    of two people are not counted."""
+
+    ARRAY_PAIRS = 64
+    """compare with NumPy from this many pairs (new poses x bodies) on"""
+
+    def __init__(self, bodies: list[str], radii: list[float], n_robots: int) -> None:
+        self.bodies = bodies
+        self.index = {b: i for i, b in enumerate(bodies)}
+        n = len(bodies)
+        self.radius = list(radii)
+        self.is_robot = [i < n_robots for i in range(n)]
+        self.t = [-math.inf] * n
+        self.x = [0.0] * n
+        self.y = [0.0] * n
+        self.least = [math.inf] * n
+        """[m] per body, the least distance to any other body so far (robots only)"""
+        self.robot_robot = math.inf
+        self.robot_human = math.inf
+        self._new: set[int] = set()
+        self._stamp: float | None = None
+        robot = np.asarray(self.is_robot, dtype=bool)
+        self._both = robot[:, None] & robot[None, :]
+        self._one = robot[:, None] ^ robot[None, :]
+
+    def add(self, body: str, t: float, x: float, y: float) -> None:
+        """The latest pose of ``body`` (one of `bodies`): stamp [s], position [m, world]."""
+        if self._stamp is not None and t != self._stamp:
+            self._compare()
+        self._stamp = t
+        i = self.index[body]
+        self.t[i], self.x[i], self.y[i] = t, x, y
+        self._new.add(i)
+
+    def flush(self, robots: dict[str, RobotMetrics]) -> None:
+        """Compare the poses added since the last comparison and write each robot's least
+        distance into ``robots``."""
+        self._compare()
+        for body, robot, least in zip(self.bodies, self.is_robot, self.least, strict=False):
+            if robot and least < math.inf:
+                robots[body].least_distance = least
+
+    def _compare(self) -> None:
+        if not self._new:
+            return
+        new = sorted(self._new)
+        self._new.clear()
+        if len(new) * len(self.bodies) >= self.ARRAY_PAIRS:
+            self._compare_arrays(new)
+            return
+        t, x, y, robot, least = self.t, self.x, self.y, self.is_robot, self.least
+        for i in new:
+            ti, xi, yi, ri = t[i], x[i], y[i], robot[i]
+            for j, tj in enumerate(t):
+                if j == i or abs(tj - ti) > PAIR_WINDOW or not (ri or robot[j]):
+                    continue
+                d = math.hypot(x[j] - xi, y[j] - yi)
+                if ri and robot[j]:
+                    self.robot_robot = min(self.robot_robot, d)
+                else:
+                    self.robot_human = min(self.robot_human, d)
+                least[i] = min(least[i], d)
+                least[j] = min(least[j], d)
+
+    def _compare_arrays(self, new: list[int]) -> None:
+        rows = np.asarray(new)
+        t, x, y = np.asarray(self.t), np.asarray(self.x), np.asarray(self.y)
+        d = np.hypot(x[rows, None] - x, y[rows, None] - y)
+        paired = np.abs(t[rows, None] - t) <= PAIR_WINDOW
+        paired[np.arange(rows.size), rows] = False
+        d[~paired] = np.inf
+        both, one = self._both[rows], self._one[rows]
+        self.robot_robot = min(self.robot_robot, float(d[both].min(initial=np.inf)))
+        self.robot_human = min(self.robot_human, float(d[one].min(initial=np.inf)))
+        d[~(both | one)] = np.inf  # two people: nobody's least distance
+        least = np.asarray(self.least)
+        least[rows] = np.minimum(least[rows], d.min(axis=1))
+        self.least = np.minimum(least, d.min(axis=0)).tolist()
+
+    def alone(self, body: str, reach: float) -> bool:
+        """Whether no other body whose pose is at most `PAIR_WINDOW` older than ``body``'s
+        is within ``reach`` [m] plus its radius of ``body``."""
+        i = self.index[body]
+        ti, xi, yi = self.t[i], self.x[i], self.y[i]
+        if ti == -math.inf:
+            return True
+        return not any(
+            j != i and ti - tj <= PAIR_WINDOW and math.hypot(xj - xi, yj - yi) <= reach + r
+            for j, (tj, xj, yj, r) in enumerate(
+                zip(self.t, self.x, self.y, self.radius, strict=True)
+            )
+        )
+
+
 class RunMetrics:
     """Accumulates the metrics of one run (see module docstring)."""
 
@@ -149,21 +250,22 @@ class RunMetrics:
         from fleet.scene import task_goals
 
         regions = scenario.workspace.regions
-        self.robots = {
+        self._robots = {
             r.id: RobotMetrics(goals=task_goals(r.task, regions)) for r in scenario.robots
         }
         self._reach = {r.id: r.params.sensing_radius for r in scenario.robots}
-        self._radius = {r.id: r.params.radius for r in scenario.robots} | {
-            h.id: h.radius for h in scenario.humans
-        }
         self._is_robot = {r.id: True for r in scenario.robots} | {
             h.id: False for h in scenario.humans
         }
+        self._near = Proximity(
+            [r.id for r in scenario.robots] + [h.id for h in scenario.humans],
+            [r.params.radius for r in scenario.robots] + [h.radius for h in scenario.humans],
+            len(scenario.robots),
+        )
         self._monitors = (
             {r.id: task_monitor(scenario, r.id) for r in scenario.robots} if task_monitor else {}
         )
         self.provenance = Provenance(scenario)
-        self._poses: dict[str, tuple[float, float, float]] = {}  # body -> (t, x, y)
         self._collisions: set[tuple[float, frozenset[str]]] = set()
         self._speed: float | None = None
         self._rtf: float | None = None
@@ -173,8 +275,6 @@ class RunMetrics:
         self._sensing: dict[frozenset[str], set[str]] = {}
         self.encounters: dict[frozenset[str], int] = {}
         """encounters per pair of bodies (`_on_encounter`)"""
-        self.min_robot_robot = math.inf
-        self.min_robot_human = math.inf
         self.t = 0.0
         self._team_events: Counter[str] = Counter()
         self._allocation: dict[str, str] = {}
@@ -201,25 +301,16 @@ class RunMetrics:
             return
         if isinstance(message, Event):
             self._on_event(parsed, message)
-        elif isinstance(message, RobotState) and parsed.ident in self.robots:
+        elif isinstance(message, RobotState) and parsed.ident in self._robots:
             self._on_state(parsed.ident, message)
 
     def alone(self, robot: str) -> bool:
         """Whether no other body is within ``robot``'s reach: its sensing radius plus the
         other's radius, from the latest believed poses (the last PAIR_WINDOW s)."""
-        me = self._poses.get(robot)
-        if me is None:
-            return True
-        reach = self._reach[robot]
-        for other, (t, x, y) in self._poses.items():
-            if other == robot or me[0] - t > PAIR_WINDOW:
-                continue
-            if math.hypot(x - me[1], y - me[2]) <= reach + self._radius.get(other, 0.0):
-                return False
-        return True
+        return self._near.alone(robot, self._reach[robot])
 
     def _on_state(self, robot_id: str, state: RobotState) -> None:
-        robot = self.robots[robot_id]
+        robot = self._robots[robot_id]
         if robot._state_t is not None and robot.mode:
             dt = state.t - robot._state_t
             if 0.0 < dt <= DWELL_GAP:
@@ -236,29 +327,8 @@ class RunMetrics:
         body = pose.body
         if not pose.tracked or body not in self._is_robot:
             return
-        pt, px, py = pose.t, pose.x, pose.y
-        self._poses[body] = (pt, px, py)
-        is_robot, robots = self._is_robot, self.robots
-        robot_a = is_robot[body]
-        rr, rh, least = self.min_robot_robot, self.min_robot_human, math.inf
-        for other, (t, x, y) in self._poses.items():  # one pass per pose: plain floats
-            if other == body or abs(t - pt) > PAIR_WINDOW:
-                continue
-            d = math.hypot(x - px, y - py)
-            if is_robot[other]:
-                if robot_a:
-                    rr = min(rr, d)
-                else:
-                    rh = min(rh, d)
-                if d < robots[other].least_distance:
-                    robots[other].least_distance = d
-            elif robot_a:
-                rh = min(rh, d)
-            least = min(least, d)
-        self.min_robot_robot, self.min_robot_human = rr, rh
-        robot = robots.get(body)
-        if robot is not None and least < robot.least_distance:
-            robot.least_distance = least
+        self._near.add(body, pose.t, pose.x, pose.y)
+        robot = self._robots.get(body)
         if robot is None:
             return
         if robot.region is not None and robot.last_pose_t is not None:
@@ -286,7 +356,7 @@ class RunMetrics:
             if parsed.kind == "event" and isinstance(other, str):
                 self._collisions.add((round(event.t, 3), frozenset((parsed.ident, other))))
             return
-        robot = self.robots.get(parsed.ident) if parsed.kind == "event" else None
+        robot = self._robots.get(parsed.ident) if parsed.kind == "event" else None
         if robot is None:
             return
         if event.kind in ("conflict", "conflict_end"):
@@ -347,7 +417,7 @@ class RunMetrics:
                 else:
                     self._slowest = min(self._slowest, float(rtf))
                     self._wall_per_sim.append(1.0 / float(rtf))
-        elif parsed.kind == "event" and parsed.ident in self.robots:
+        elif parsed.kind == "event" and parsed.ident in self._robots:
             ticks, late = data.get("ticks"), data.get("late")
             if isinstance(ticks, int) and isinstance(late, int):
                 self._ticks[parsed.ident] = (ticks, late)
@@ -374,6 +444,24 @@ class RunMetrics:
         }
 
     # -- results -----------------------------------------------------------------------------
+
+    @property
+    def robots(self) -> dict[str, RobotMetrics]:
+        """Per robot metrics, with the least distances up to the latest pose."""
+        self._near.flush(self._robots)
+        return self._robots
+
+    @property
+    def min_robot_robot(self) -> float:
+        """[m] least distance between two robots' centres so far (inf: none yet)."""
+        self._near.flush(self._robots)
+        return self._near.robot_robot
+
+    @property
+    def min_robot_human(self) -> float:
+        """[m] least distance between a robot's and a person's centres so far."""
+        self._near.flush(self._robots)
+        return self._near.robot_human
 
     @property
     def collisions(self) -> int:

@@ -98,11 +98,12 @@ class RecordingWriter:
 
     def write(self, key: str, payload: bytes, t: float) -> None:
         """Record one sample of ``key`` received at recorder time ``t`` [s]."""
+        self.write_decoded(key, payload, t, _decode_or_none(payload))
+
+    def write_decoded(self, key: str, payload: bytes, t: float, message: Message | None) -> None:
+        """`write` for a caller that has decoded the payload already: ``message`` is
+        ``decode(payload)``, None if the payload does not decode."""
         log_ns = scene.to_ns(t)
-        try:
-            message: Message | None = decode(payload)
-        except DecodeError:
-            message = None
         with self._lock:
             if self._file.closed:
                 return

@@ -19,6 +19,7 @@ All geometry is in the ``world`` frame (metres), z up.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -348,6 +349,17 @@ def workspace_entity(scenario: Scenario) -> dict[str, Any]:
     }
 
 
+@functools.lru_cache(maxsize=16)
+def _ring(radius: float) -> list[dict[str, float]]:
+    """The sensing circle of ``radius`` [m] around a robot, in the robot's frame (its line
+    is posed at the robot): one list shared by every scene, to the millimetre (a scene of 50
+    robots is sent ten times a second)."""
+    return [
+        {"x": round(radius * math.cos(a), 3), "y": round(radius * math.sin(a), 3), "z": 0.01}
+        for a in (2 * math.pi * k / 36 for k in range(37))
+    ]
+
+
 def scene_update(
     t: float,
     scenario: Scenario,
@@ -367,21 +379,13 @@ def scene_update(
         x, y, yaw = pose
         r, g, b = robot_color(i)
         p = robot.params
-        ring = [
-            {
-                "x": x + p.sensing_radius * math.cos(a),
-                "y": y + p.sensing_radius * math.sin(a),
-                "z": 0.01,
-            }
-            for a in (2 * math.pi * k / 48 for k in range(49))
-        ]
         lines = [
             {
                 "type": 0,
-                "pose": _pose(0.0, 0.0),
+                "pose": _pose(x, y),
                 "thickness": 1.5,
                 "scale_invariant": True,
-                "points": ring,
+                "points": _ring(p.sensing_radius),
                 "color": _rgba(r, g, b, 0.5),
                 "colors": [],
                 "indices": [],
@@ -395,7 +399,10 @@ def scene_update(
                     "pose": _pose(0.0, 0.0),
                     "thickness": 3.0,
                     "scale_invariant": True,
-                    "points": [{"x": px, "y": py, "z": 0.02} for _, px, py in state.trajectory],
+                    "points": [
+                        {"x": round(px, 3), "y": round(py, 3), "z": 0.02}
+                        for _, px, py in state.trajectory
+                    ],
                     "color": _rgba(r, g, b, 0.9),
                     "colors": [],
                     "indices": [],

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from agents.observer import ObservationBuilder
+from agents.observer import MocapIntake, ObservationBuilder
 from protocol.messages import MocapFrame, Pose
 from protocol.scenario import load_scenario
 
@@ -39,14 +39,14 @@ def test_frames_observe_what_per_body_poses_observe() -> None:
     by_pose = ObservationBuilder(scenario, "rosie0")
     by_frame = ObservationBuilder(scenario, "rosie0")
     taken = 0
-    original = by_frame._take_frame
+    original = by_frame.mocap._take_frame
 
     def counting(frame):
         nonlocal taken
         taken += 1
         original(frame)
 
-    by_frame._take_frame = counting
+    by_frame.mocap._take_frame = counting
     compared = lost = 0
     frames = list(_frames(np.random.default_rng(3), bodies, 3.0))
     for k, frame in enumerate(frames):
@@ -72,3 +72,23 @@ def test_an_untracked_own_body_in_the_newest_frame_stops_the_robot() -> None:
     assert obs.pose is None and obs.pose_problem == "untracked"
     builder.on_pose(Pose(1.03, "rosie0", 0.1, 0.0, 0.0))
     assert builder.build(1.04).pose == (0.1, 0.0, 0.0)
+
+
+def test_builders_sharing_one_intake_observe_what_their_own_would() -> None:
+    """The lockstep runner feeds one `MocapIntake` for every agent: each robot's observation
+    is the one its own intake gives, its own pose taken out of the others."""
+    scenario = load_scenario("exp1_commfree_human")
+    bodies = ("rosie0", "rosie1", "human0")
+    shared = MocapIntake()
+    together = {r: ObservationBuilder(scenario, r, shared) for r in ("rosie0", "rosie1")}
+    alone = {r: ObservationBuilder(scenario, r) for r in ("rosie0", "rosie1")}
+    for k, frame in enumerate(_frames(np.random.default_rng(7), bodies, 2.0)):
+        shared.on_frame(frame)
+        for b in alone.values():
+            b.on_frame(frame)
+        if k % 10 == 0:
+            for r in together:
+                a, b = together[r].build(frame.t), alone[r].build(frame.t)
+                assert (a.pose, a.pose_problem, a.others) == (b.pose, b.pose_problem, b.others)
+                assert [o.id for o in a.others] == [x for x in bodies if x != r]
+    assert together["rosie0"].tracker is together["rosie1"].tracker

@@ -5,8 +5,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from fleet.cli import main
+from fleet.lockstep import run_lockstep
 from fleet.recording import read_recording
+from fleet.report import summarize
+from protocol.scenario import load_scenario, resolve_scenario_path
 
 
 def run(tmp: Path, name: str, *extra: str) -> dict:
@@ -72,3 +77,22 @@ def test_lockstep_recording_has_the_distributed_channels(tmp_path: Path) -> None
     assert json.loads((out / "summary.json").read_text()) == json.loads(
         (tmp_path / "d" / "summary.json").read_text()
     )
+
+
+@pytest.mark.parametrize(
+    ("name", "seconds"),
+    [("exp1_commfree_human", 30.0), ("exp3_hil_one", 40.0), ("team_warehouse", 30.0)],
+)
+def test_the_summary_is_the_one_the_recording_gives(
+    tmp_path: Path, name: str, seconds: float
+) -> None:
+    """The lockstep runner computes its summary while it runs; `ltl-fleet report` computes
+    it from the recording alone. Both must agree to the last figure: a person, conflicts and
+    re-plans (1.2), an operator's teleop and a forbidden region (3.1), a team allocation."""
+    scenario = load_scenario(name)
+    path = resolve_scenario_path(name)
+    live = run_lockstep(scenario, path, tmp_path, seconds, seed=5, quiet=True)
+    assert live == summarize(read_recording(tmp_path / "run.mcap"))
+    robots = live["robots"].values()  # the run did what is compared
+    assert all(sum(r["visits"].values()) > 0 and r["least_distance"] for r in robots)
+    assert live.get("team", {"allocation": True})["allocation"]

@@ -3,9 +3,12 @@ least distances, conflicts and re-planning latencies."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
-from fleet.metrics import RunMetrics, percentiles
+from fleet.metrics import PAIR_WINDOW, Proximity, RobotMetrics, RunMetrics, percentiles
 from fleet.task_monitor import TaskMonitor
 from protocol import keys
 from protocol.messages import Clock, Event, Pose, RobotState
@@ -188,3 +191,40 @@ def test_timing_reports_what_the_run_achieved() -> None:
     held = dict(timing, real_time_factor=3.9, late_ticks=4)
     assert speed_warning(held) == ""
     assert RunMetrics(load_scenario("exp1_local")).summary()["timing"] is None  # lockstep
+
+
+@pytest.mark.parametrize("n_bodies", [3, 12, 60])
+def test_least_distances_are_those_of_every_pair_close_in_time(n_bodies: int) -> None:
+    """`Proximity` against the definition, brute force: over every two poses of a robot and
+    another body stamped at most PAIR_WINDOW apart (the latest of each when compared), the
+    least distance per robot, robot-robot and robot-person; frames and single late poses,
+    in small fleets (plain floats) and large ones (arrays)."""
+    rng = np.random.default_rng(n_bodies)
+    n_robots = n_bodies // 3 * 2
+    bodies = [f"b{i}" for i in range(n_bodies)]
+    near = Proximity(bodies, [0.25] * n_bodies, n_robots)
+    latest: dict[int, tuple[float, float, float]] = {}
+    least = [math.inf] * n_bodies
+    rr = rh = math.inf
+    for k in range(40):
+        t = k * 0.01
+        frame = range(n_bodies) if k % 7 else rng.choice(n_bodies, 2, replace=False)
+        for i in frame:
+            x, y = rng.uniform(-3, 3, 2)
+            near.add(bodies[i], t, float(x), float(y))
+            latest[int(i)] = (t, float(x), float(y))
+        for i, (ti, xi, yi) in latest.items():  # the pairs as they stand after this stamp
+            for j, (tj, xj, yj) in latest.items():
+                if i >= j or abs(ti - tj) > PAIR_WINDOW or (i >= n_robots and j >= n_robots):
+                    continue
+                d = math.hypot(xi - xj, yi - yj)
+                if i < n_robots and j < n_robots:
+                    rr = min(rr, d)
+                else:
+                    rh = min(rh, d)
+                least[i], least[j] = min(least[i], d), min(least[j], d)
+    robots = {b: RobotMetrics() for b in bodies[:n_robots]}
+    near.flush(robots)
+    assert near.robot_robot == pytest.approx(rr) and near.robot_human == pytest.approx(rh)
+    for i, b in enumerate(bodies[:n_robots]):
+        assert robots[b].least_distance == pytest.approx(least[i]), b

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 from pathlib import Path
 
@@ -126,6 +127,16 @@ def test_exp1_distributed_with_an_agent_killed(procs: ProcessGroup, tmp_path: Pa
         watch.close()
     procs.stop("rosie0")
     assert procs.stop("recorder", timeout=30) == 0, procs.describe()
+    # rosie0's timing line, as `benchmarks/bench_runtime.py` reads it: its pose -> cmd_vel
+    # latencies are of ticks whose pose came in time (the ticks in which the simulator was
+    # gone are counted apart, not as latencies of the wait).
+    timing = re.search(
+        r"(\d+) ticks; .* pose->cmd_vel p50 ([\d.]+) ms p99 ([\d.]+) ms; (\d+) waited out",
+        procs.output("rosie0"),
+    )
+    assert timing, procs.output("rosie0")[-2000:]
+    ticks, p50, p99, waited = (float(v) for v in timing.groups())
+    assert ticks > 100 and 0 < p50 <= p99 and waited < ticks / 10, timing.group(0)
 
     rec = read_recording(recording)
     # Every channel reads back: raw keys and the Foxglove views.
