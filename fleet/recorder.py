@@ -36,6 +36,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 BACKLOG = 200_000
 """Samples that may wait, received but not yet written, before the recorder holds its link
 back (see `protocol.bus.SampleQueue`)."""
+DRAIN_IDLE = 1.0
+"""[s] on stopping, the backlog is written until nothing more comes for this long."""
 
 
 class Recorder:
@@ -76,6 +78,7 @@ def main(args: argparse.Namespace) -> int:
         {"scenario": scenario.name, "namespace": scenario.namespace, "clock": args.clock},
     )
     recorder = Recorder(writer, scenario.namespace, clock)
+    token = None
     try:
         # A recorder that falls behind for a while (a flood, a busy machine) neither holds
         # the bus back nor loses what it received: the backlog is written when it stops.
@@ -86,10 +89,14 @@ def main(args: argparse.Namespace) -> int:
             stop.wait()
         else:
             clock.sleep_until(clock.now() + args.duration, stop)
-        token.undeclare()
-        sub.undeclare(drain=True, timeout=None)  # every sample received is written
+        # Every sample received is written, for as long as the backlog keeps draining.
+        sub.undeclare(drain=True, timeout=None, idle=DRAIN_IDLE)
     finally:
+        # The file first: what the bus does while it goes down (a launcher killed with its
+        # router) must not keep the recording from being finished.
         writer.finish()
+        if token is not None:
+            token.undeclare()
         session.close()
     log.info(
         "wrote %d messages (%d undecodable) to %s", writer.count, writer.undecodable, args.output

@@ -19,9 +19,11 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import re
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -277,6 +279,8 @@ class SampleQueue:
         self.key_expr = key_expr
         self._on_sample = on_sample
         self._handling = True
+        self.handed = 0
+        """samples handed to ``on_sample`` so far"""
         channel = zenoh.handlers.FifoChannel(backlog)
         if liveliness:
             self._sub = session.liveliness().declare_subscriber(key_expr, channel, history=True)
@@ -293,17 +297,30 @@ class SampleQueue:
                 self._on_sample(sample)
             except Exception:
                 log.exception("handler failed on %s", sample.key_expr)
+            self.handed += 1
 
-    def undeclare(self, drain: bool = False, timeout: float | None = 5.0) -> None:
+    def undeclare(
+        self, drain: bool = False, timeout: float | None = 5.0, idle: float | None = None
+    ) -> None:
         """Stop receiving; ``drain``: hand over what is queued first. Waits for the
         handler thread (unless called from it) up to ``timeout`` [s] (None: no limit), so a
-        handler stuck on a congested publish cannot keep its process from stopping."""
+        handler stuck on a congested publish cannot keep its process from stopping, and,
+        with ``idle`` [s], no longer than the handler goes without handing over a sample (a
+        queue that neither empties nor ends, e.g. while the router goes down with us)."""
         self._handling = drain
         self._sub.undeclare()
-        if threading.current_thread() is not self._thread:
-            self._thread.join(timeout)
-            if self._thread.is_alive():
-                log.warning("the handler of %s is still busy; not waiting for it", self.key_expr)
+        if threading.current_thread() is self._thread:
+            return
+        deadline = math.inf if timeout is None else time.monotonic() + timeout
+        handed, since = self.handed, time.monotonic()
+        while self._thread.is_alive() and time.monotonic() < deadline:
+            self._thread.join(min(0.1, max(deadline - time.monotonic(), 0.0)))
+            if self.handed != handed:
+                handed, since = self.handed, time.monotonic()
+            elif idle is not None and time.monotonic() - since >= idle:
+                break
+        if self._thread.is_alive():
+            log.warning("the handler of %s is still busy; not waiting for it", self.key_expr)
 
 
 def subscribe(

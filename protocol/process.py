@@ -85,6 +85,7 @@ def watch_parent(stop: threading.Event | None = None) -> threading.Thread | None
         os.kill(os.getpid(), signal.SIGTERM)
         threading.Event().wait(PARENT_GRACE)
         log.error("still running %.0f s after the launcher died: exiting", PARENT_GRACE)
+        faulthandler.dump_traceback(all_threads=True)  # what held it, into its log
         os._exit(1)
 
     thread = threading.Thread(target=watch, name="parent-watch", daemon=True)

@@ -179,6 +179,50 @@ def test_undeclare_drains_on_request_and_drops_otherwise(router: str) -> None:
         assert len(seen["drop"]) <= 1  # at most the one it was stuck in
 
 
+def test_a_drain_waits_while_the_backlog_moves_and_not_once_it_stands(router: str) -> None:
+    """``undeclare(drain=True, idle=...)``: a backlog written slowly but steadily is written
+    to the end, however long that takes; a handler that stops handing samples over (stuck)
+    is waited for ``idle`` seconds only, so the recorder can still finish its file."""
+    seen: dict[str, list[int]] = {"slow": [], "stuck": []}
+    arrived: Counter[str] = Counter()
+    stuck = threading.Event()
+
+    def slow(sample: zenoh.Sample) -> None:
+        time.sleep(0.02)  # 50 samples a second: 100 take 2 s, four times the idle bound
+        seen["slow"].append(int(sample.payload.to_bytes()))
+
+    def stuck_handler(sample: zenoh.Sample) -> None:
+        seen["stuck"].append(int(sample.payload.to_bytes()))
+        stuck.wait(30)
+
+    def probe(sample: zenoh.Sample) -> None:
+        arrived[str(sample.key_expr)] += 1
+
+    with _client(router) as a, _client(router) as b:
+        queues = {
+            "slow": SampleQueue(b, "fleet/test/slow", slow),
+            "stuck": SampleQueue(b, "fleet/test/stuck", stuck_handler),
+        }
+        watch = SampleQueue(b, "fleet/test/*", probe)
+        block = zenoh.CongestionControl.BLOCK
+        pubs = {n: a.declare_publisher(f"fleet/test/{n}", congestion_control=block) for n in seen}
+        assert wait_until(lambda: (pubs["slow"].put(b"0"), arrived["fleet/test/slow"])[1], 10)
+        primed = arrived["fleet/test/slow"]
+        for pub in pubs.values():
+            for i in range(1, 101):
+                pub.put(str(i).encode())
+        assert wait_until(lambda: arrived["fleet/test/stuck"] == 100, 10.0), arrived
+        assert wait_until(lambda: arrived["fleet/test/slow"] >= primed + 100, 10.0), arrived
+        watch.undeclare()
+        queues["slow"].undeclare(drain=True, timeout=None, idle=0.5)
+        assert seen["slow"][-100:] == list(range(1, 101))
+        t0 = time.monotonic()
+        queues["stuck"].undeclare(drain=True, timeout=None, idle=0.5)
+        waited = time.monotonic() - t0
+        stuck.set()
+        assert seen["stuck"] == [1] and 0.5 <= waited < 5.0, (seen["stuck"], waited)
+
+
 def test_liveliness_token_vanishes_when_process_dies(router: str, procs: ProcessGroup) -> None:
     seen: dict[str, bool] = {}
     with _client(router) as watcher:
