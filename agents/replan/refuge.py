@@ -11,10 +11,11 @@ none (its task is not known to us), which is geometry alone.
 
 `who_yields` decides a deadlock between two robots so that both, deciding alone from what
 each of them senses, agree: the one with the shorter geometric refuge route gives way
-(the other is cornered, or further from any side region), a tie goes by priority (then id,
-`agents.replan.deadlock.yields`); a person never yields. The chosen one may still find its
-own route not live for its task; it then holds, and the deadlock's escalation (the next
-detection with the same body) makes the other give way.
+(the other is cornered, or further from any side region; measured from the centres of the
+two robots' regions, so where in its region a robot stands does not decide), a tie goes by
+priority (then id, `agents.replan.deadlock.yields`); a person never yields. The chosen one
+may still find its own route not live for its task; it then holds, and the deadlock's
+escalation (the next detection with the same body) makes the other give way.
 
 Pure: region names of `protocol.workspace.Workspace`, positions [m] in the world frame.
 """
@@ -49,12 +50,15 @@ def refuge_route(
     step: Step | None = None,
     depth: int = REFUGE_DEPTH,
     avoid: Collection[str] = (),
+    from_centre: bool = False,
 ) -> list[str]:
     """The shortest route of regions from the robot at ``xy`` to a refuge from a blocker at
     ``blocker_xy`` (module docstring), through none of the ``taken`` regions and ending in
     none of the ``avoid`` ones (the blocker's way ahead: passing through it to reach a bay
     is fine, stopping in it is not); empty when there is none within ``depth`` regions.
-    ``step`` threads ``state`` through the route."""
+    ``step`` threads ``state`` through the route. ``from_centre``: how much closer to the
+    blocker a region is, is measured from the centre of the robot's region rather than from
+    the robot itself (`who_yields`)."""
     here = ws.region_at(*xy)
     if here is None:
         return []
@@ -63,6 +67,7 @@ def refuge_route(
     ux, uy = ux / gap, uy / gap
     along_x = abs(ux) >= abs(uy)  # the blocker is along x of us: the refuge is in another row
     row, col = ws.cell_of(here)
+    ox, oy = ws.center(here) if from_centre else xy
     frontier: list[tuple[str, Any, list[str]]] = [(here, state, [])]
     seen = {here}
     for _ in range(depth):
@@ -73,7 +78,7 @@ def refuge_route(
                     continue
                 seen.add(nb)
                 cx, cy = ws.center(nb)
-                if (cx - xy[0]) * ux + (cy - xy[1]) * uy > REFUGE_TOWARD:
+                if (cx - ox) * ux + (cy - oy) * uy > REFUGE_TOWARD:
                     continue  # that way lies the blocker
                 after = st if step is None else step(st, nb)
                 if step is not None and after is None:
@@ -100,8 +105,12 @@ def who_yields(
     other_id, other_priority, other_xy = other
     if other_priority is None:
         return True  # people never yield
-    mine = len(refuge_route(ws, my_xy, other_xy, taken)) or math.inf
-    theirs = len(refuge_route(ws, other_xy, my_xy, taken)) or math.inf
+    # Measured from the centres of their regions: which of the two has a side region next to
+    # its own, not how far through its region each has come (a robot 0.11 m past its
+    # cell's centre would find the region beside it 0.39 m "toward" the other, and pass for
+    # cornered: the crossing's top-priority robot gave way to one for 12.5 s).
+    mine = len(refuge_route(ws, my_xy, other_xy, taken, from_centre=True)) or math.inf
+    theirs = len(refuge_route(ws, other_xy, my_xy, taken, from_centre=True)) or math.inf
     if mine != theirs:
         return mine < theirs
     return yields(my_priority, my_id, other_priority, other_id)

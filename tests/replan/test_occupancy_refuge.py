@@ -98,3 +98,18 @@ def test_refuges_are_off_the_blockers_line_and_the_cornered_robot_holds() -> Non
     assert who_yields(floor, ("r1", 1, a), ("r0", 0, b))
     assert not who_yields(floor, ("r0", 0, b), ("r1", 1, a))
     assert who_yields(floor, ("r0", 0, b), ("person", None, a))  # people never yield
+
+
+def test_who_gives_way_does_not_depend_on_where_in_its_region_a_robot_stands() -> None:
+    """`encounters/crossing` at 27.3 s: west (priority 0) at the junction's centre, east
+    (priority 1) coming at it along the street, 0.39 m past the centre of R24 with the side
+    regions R17 and R31 right beside it; south stands in R32. Both have a side region next to
+    their own: the priority decides, and east gives way (it did not: measured from east's
+    exact position, R17 lay 0.39 m toward west, east passed for cornered, and west gave way
+    for 12.5 s). Wherever in their regions they stand, the answer is the same."""
+    ws = load_scenario("encounters/crossing").workspace
+    taken = {"R32"}
+    for wx, ex in ((-0.37, -1.39), (-0.05, -1.05), (-0.45, -0.55), (0.2, -1.45)):
+        west, east = ("west", 0, (wx, 0.0)), ("east", 1, (ex, 0.02))
+        assert not who_yields(ws, west, east, taken), (wx, ex)
+        assert who_yields(ws, east, west, taken), (wx, ex)
