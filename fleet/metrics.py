@@ -185,7 +185,7 @@ class Proximity:
         """Compare the poses added since the last comparison and write each robot's least
         distance into ``robots``."""
         self._compare()
-        for body, robot, least in zip(self.bodies, self.is_robot, self.least, strict=False):
+        for body, robot, least in zip(self.bodies, self.is_robot, self.least, strict=True):
             if robot and least < math.inf:
                 robots[body].least_distance = least
 

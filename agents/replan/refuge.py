@@ -106,9 +106,10 @@ def who_yields(
     if other_priority is None:
         return True  # people never yield
     # Measured from the centres of their regions: which of the two has a side region next to
-    # its own, not how far through its region each has come (a robot 0.11 m past its
-    # cell's centre would find the region beside it 0.39 m "toward" the other, and pass for
-    # cornered: the crossing's top-priority robot gave way to one for 12.5 s).
+    # its own, not how far through its region each has come (a robot 0.39 m short of its
+    # cell's centre, coming at the other, finds the region beside it 0.39 m "toward" the
+    # other and passes for cornered: the crossing's top-priority robot gave way to one for
+    # 12.5 s).
     mine = len(refuge_route(ws, my_xy, other_xy, taken, from_centre=True)) or math.inf
     theirs = len(refuge_route(ws, other_xy, my_xy, taken, from_centre=True)) or math.inf
     if mine != theirs:

@@ -102,7 +102,7 @@ def test_refuges_are_off_the_blockers_line_and_the_cornered_robot_holds() -> Non
 
 def test_who_gives_way_does_not_depend_on_where_in_its_region_a_robot_stands() -> None:
     """`encounters/crossing` at 27.3 s: west (priority 0) at the junction's centre, east
-    (priority 1) coming at it along the street, 0.39 m past the centre of R24 with the side
+    (priority 1) coming at it along the street, 0.39 m short of the centre of R24, with the side
     regions R17 and R31 right beside it; south stands in R32. Both have a side region next to
     their own: the priority decides, and east gives way (it did not: measured from east's
     exact position, R17 lay 0.39 m toward west, east passed for cornered, and west gave way
