@@ -19,6 +19,7 @@ import ctypes.util
 import faulthandler
 import logging
 import os
+import queue
 import signal
 import threading
 
@@ -101,9 +102,22 @@ def stop_on_signals() -> threading.Event:
     stop = threading.Event()
     if hasattr(signal, "SIGUSR1"):
         faulthandler.register(signal.SIGUSR1, all_threads=True)
+    # The handler runs in the main thread between two bytecodes, possibly while that thread
+    # holds the event's own lock (inside ``stop.wait()``, right after taking it back): an
+    # ``Event.set`` there waits for itself for ever (seen once under load: a simulator that
+    # did not stop on SIGTERM). So the handler only puts the signal into a queue whose put
+    # is reentrant, and a thread of its own sets the event.
+    received: queue.SimpleQueue[int] = queue.SimpleQueue()
+
+    def relay() -> None:
+        while True:
+            received.get()
+            stop.set()
+
+    threading.Thread(target=relay, name="signals", daemon=True).start()
 
     def handler(signum: int, frame: object) -> None:
-        stop.set()
+        received.put(signum)
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)

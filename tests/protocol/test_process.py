@@ -3,6 +3,7 @@ killed (`fleet.processes.ChildProcesses.stop`, `protocol.process.stop_on_signals
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -58,3 +59,24 @@ def test_a_child_that_stops_is_not_asked_for_its_stacks(tmp_path: Path):
         assert "most recent call first" not in children.children["polite"].log.read_text()
     finally:
         children.stop_all()
+
+
+SIGNAL_INSIDE_WAIT = """
+import signal
+from protocol.process import stop_on_signals
+stop = stop_on_signals()
+handler = signal.getsignal(signal.SIGTERM)
+with stop._cond:  # the main thread holds the event's lock, as inside stop.wait()
+    handler(signal.SIGTERM, None)  # the signal lands right there
+print("stopped" if stop.wait(10) else "not stopped", flush=True)
+"""
+
+
+def test_a_signal_landing_inside_the_wait_for_it_still_stops_the_node() -> None:
+    """A SIGTERM handled while the main thread is inside ``stop.wait()``, holding the event's
+    lock, stops the node: an ``Event.set`` in the handler itself waited for that lock for
+    ever (a simulator that did not stop under load)."""
+    done = subprocess.run(
+        [sys.executable, "-c", SIGNAL_INSIDE_WAIT], capture_output=True, text=True, timeout=60
+    )
+    assert done.stdout.strip() == "stopped", (done.stdout, done.stderr)
