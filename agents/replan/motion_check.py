@@ -125,11 +125,13 @@ class MotionChecker:
         self.speed = speed
         # The arc of the edge's constant body twist vs its chord (chord <= speed tau).
         self.sagitta = 0.5 * speed * self.tau * math.tan(0.25 * abs(turn_rate) * self.tau)
-        self._s = np.linspace(0.0, 1.0, substeps + 1)
+        # Plain floats: an edge is 11 instants against a few boxes and bodies, where NumPy's
+        # per-call cost was three quarters of the test (36 us against 7 us an edge).
+        self._s: list[float] = np.linspace(0.0, 1.0, substeps + 1).tolist()
         # Lipschitz margins (module docstring), the same for every edge so that a node that
         # met them at the end of one edge meets them at the start of the next.
         self._static_margin = 0.5 * speed * self.h + self.sagitta
-        self._obstacle_margin = np.zeros(0)
+        self._bodies: tuple[tuple[list[float], list[float], list[float], float], ...] = ()
         self._region_boxes = ws.boxes()
         x0, y0 = self.x_org, self.y_org
         walls = np.array(
@@ -153,7 +155,7 @@ class MotionChecker:
         self.timeline = ObstacleTimeline((), 0.0, self.h, max_depth * substeps, (0.0, 0.0), 0.0)
         self._near: np.ndarray = np.ones(0, dtype=bool)
         self._static_near: tuple[np.ndarray, np.ndarray] = (self._static_boxes, self._static_req)
-        self._boxes: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        self._boxes: dict[tuple[int, int], tuple[tuple[float, ...], ...]] = {}
         self.entered: tuple[int, ...] = ()
         """Region indices entered by the last accepted edge, in order."""
 
@@ -245,7 +247,11 @@ class MotionChecker:
         self.root = (x, y)
         steps = self.max_depth * self.substeps
         self.timeline = ObstacleTimeline(obstacles, t, self.h, steps, (x, y), reach + 0.1)
-        self._obstacle_margin = (self.speed + self.timeline.speeds) * (0.5 * self.h) + self.sagitta
+        tl = self.timeline
+        margin = (self.speed + tl.speeds) * (0.5 * self.h) + self.sagitta
+        # Per body: centre x, y and keep-out radius at each timeline step, and its margin.
+        columns = (tl.cx.T.tolist(), tl.cy.T.tolist(), tl.radius.T.tolist(), margin.tolist())
+        self._bodies = tuple(zip(*columns, strict=True))
         b = self._region_boxes
         clear = max(0.5 * self.robot.footprint, self.replan.trap_margin) + 0.1
         dx = np.maximum(np.maximum(b[:, 0] - x, x - b[:, 2]), 0.0)
@@ -259,10 +265,10 @@ class MotionChecker:
         self._boxes = {}
         return self.intern(belief)
 
-    def _boxes_for(self, a: int, b: int) -> tuple[np.ndarray, ...]:
+    def _boxes_for(self, a: int, b: int) -> tuple[tuple[float, ...], ...]:
         """Keep-out boxes near the root for an edge from belief ``a`` to ``b``: the static
         ones (walls, blocked regions; ``footprint / 2``) and the trap regions of both beliefs
-        (``trap_margin``), as columns ``(xmin, ymin, xmax, ymax, clearance)``."""
+        (``trap_margin``), each as ``(xmin, ymin, xmax, ymax, clearance)`` [m]."""
         key = (a, b)
         out = self._boxes.get(key)
         if out is None:
@@ -277,7 +283,7 @@ class MotionChecker:
                     tb = self._region_boxes[sel]
                     boxes = np.vstack((boxes, tb))
                     req = np.concatenate((req, np.full(tb.shape[0], margin)))
-            out = (boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3], req)
+            out = tuple(map(tuple, np.column_stack((boxes, req)).tolist()))
             self._boxes[key] = out
         return out
 
@@ -313,27 +319,33 @@ class MotionChecker:
                 prev = idx
             entered = tuple(path)
 
-        s = self._s
-        px = x0 + s * (x1 - x0)
-        py = y0 + s * (y1 - y0)
-        # isObstFree: footprint off blocked regions and walls, trap margin.
-        bx0, by0, bx1, by1, req = self._boxes_for(bid, new)
-        if req.shape[0]:
-            pxc = px[:, None]
-            pyc = py[:, None]
-            dx = np.maximum(np.maximum(bx0 - pxc, pxc - bx1), 0.0)
-            dy = np.maximum(np.maximum(by0 - pyc, pyc - by1), 0.0)
-            f = np.hypot(dx, dy) - req
-            margin = self._static_margin
-            if not np.all(f.min(axis=0) >= np.minimum(margin, f[0])):
-                return REJECT_STATIC
+        ex, ey = x1 - x0, y1 - y0
+        points = [(x0 + s * ex, y0 + s * ey) for s in self._s]
+        hypot = math.hypot
+        # isObstFree: footprint off blocked regions and walls, trap margin. Each constraint
+        # f = distance - clearance must stay >= min(margin, f at the start) (escape rule);
+        # `not f >= bound` also rejects a NaN distance.
+        margin = self._static_margin
+        for bx0, by0, bx1, by1, req in self._boxes_for(bid, new):
+            bound = None
+            for px, py in points:
+                # distance to the box, its sides being ordered (xmin <= xmax)
+                dx = bx0 - px if px < bx0 else (px - bx1 if px > bx1 else 0.0)
+                dy = by0 - py if py < by0 else (py - by1 if py > by1 else 0.0)
+                f = hypot(dx, dy) - req
+                if bound is None:
+                    bound = min(margin, f)
+                if not f >= bound:
+                    return REJECT_STATIC
         # safeMotion: every obstacle at the matching times.
-        tl = self.timeline
-        if tl.count:
-            k = depth * self.substeps
-            rows = slice(k, k + self.substeps + 1)
-            f = np.hypot(px[:, None] - tl.cx[rows], py[:, None] - tl.cy[rows]) - tl.radius[rows]
-            if not np.all(f.min(axis=0) >= np.minimum(self._obstacle_margin, f[0])):
-                return REJECT_OBSTACLE
+        k = depth * self.substeps
+        for cx, cy, radius, margin in self._bodies:
+            bound = None
+            for i, (px, py) in enumerate(points, k):
+                f = hypot(px - cx[i], py - cy[i]) - radius[i]
+                if bound is None:
+                    bound = min(margin, f)
+                if not f >= bound:
+                    return REJECT_OBSTACLE
         self.entered = entered
         return new
