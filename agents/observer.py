@@ -15,6 +15,8 @@ no input.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from agents.core import TickOutput
 from agents.observation import Observation, Other
 from agents.perception import BodyTracker
@@ -27,6 +29,7 @@ __all__ = [
     "HUMAN_RADIUS",
     "STALE_OTHER",
     "STALE_POSE",
+    "BodyKinds",
     "MocapIntake",
     "ObservationBuilder",
     "tick_messages",
@@ -40,16 +43,40 @@ HUMAN_RADIUS = 0.25
 """[m] radius assumed for tracked bodies the scenario does not know (a person with a marker)."""
 
 
+@dataclass(frozen=True)
+class BodyKinds:
+    """What a scenario says of the bodies mocap tracks: disc radii [m] by id (a body it does
+    not know: `HUMAN_RADIUS`), and which are people (those it names as people, and any body
+    that is not one of its robots)."""
+
+    radius: dict[str, float]
+    humans: frozenset[str]
+    robots: frozenset[str]
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> BodyKinds:
+        radius = {r.id: r.params.radius for r in scenario.robots}
+        return cls(
+            radius | {h.id: h.radius for h in scenario.humans},
+            frozenset(h.id for h in scenario.humans),
+            frozenset(r.id for r in scenario.robots),
+        )
+
+
 class MocapIntake:
     """The mocap side of an observation: a `BodyTracker` fed pose by pose or frame by frame.
 
     Builders that receive the same stream may share one: the lockstep runner's agents all
     take every frame at the same instants, so one intake tracks every body for all of them
     (one tracker update per frame instead of one per agent) and each observes what its own
-    would have given it."""
+    would have given it. The bodies as `Other` are built once per tracker state and clock
+    time for all of them (`bodies`)."""
 
     def __init__(self) -> None:
         self.tracker = BodyTracker()
+        self._revision = 0
+        """counts the tracker's updates (the cache of `bodies` holds for one)"""
+        self._cached: tuple[int, float, BodyKinds | None, tuple] = (-1, 0.0, None, ())
         self._earliest_anchor = -float("inf")
         """[s] the earliest velocity baseline of the bodies tracked in the last frame taken"""
         self._last_frame: MocapFrame | None = None
@@ -57,6 +84,7 @@ class MocapIntake:
         """the newest frame not taken yet, taken when an observation is built"""
 
     def on_pose(self, pose: Pose) -> None:
+        self._revision += 1
         self.tracker.update(pose.body, pose.t, pose.x, pose.y, pose.yaw, pose.tracked)
 
     def on_frame(self, frame: MocapFrame) -> None:
@@ -76,6 +104,7 @@ class MocapIntake:
             self._pending = frame
 
     def _take_frame(self, frame: MocapFrame) -> None:
+        self._revision += 1
         self._pending = None
         self._earliest_anchor = self.tracker.update_frame(
             frame.bodies, frame.t, frame.x, frame.y, frame.yaw, frame.tracked
@@ -87,6 +116,38 @@ class MocapIntake:
             self._take_frame(self._pending)
         return self.tracker.columns()
 
+    def bodies(self, now: float, kinds: BodyKinds) -> tuple[list, list, tuple[Other, ...]]:
+        """Every body with a pose at clock time ``now`` [s]: the columns of `columns` and one
+        `Other` per body in the same order (its last known position with zero velocity when
+        its pose is untracked or not fresh within ``STALE_OTHER``). Built once for every
+        builder that asks at the same time and tracker state (the lockstep runner's 50
+        agents took 5 % of its time building the same objects)."""
+        if self._pending is not None:
+            self._take_frame(self._pending)
+        revision, t, cached_kinds, out = self._cached
+        if revision == self._revision and t == now and kinds == cached_kinds:
+            return out
+        cols = self.tracker.columns()
+        ids, ts, xs, ys, _, vxs, vys, trackeds = cols
+        others = []
+        for i, body in enumerate(ids):
+            fresh = trackeds[i] and is_fresh(now, ts[i], STALE_OTHER)
+            others.append(
+                Other(
+                    body,
+                    xs[i],
+                    ys[i],
+                    vxs[i] if fresh else 0.0,
+                    vys[i] if fresh else 0.0,
+                    kinds.radius.get(body, HUMAN_RADIUS),
+                    body in kinds.humans or body not in kinds.robots,
+                    fresh,
+                )
+            )
+        out = (ids, cols, tuple(others))
+        self._cached = (self._revision, now, kinds, out)
+        return out
+
 
 class ObservationBuilder:
     """Keeps the latest inputs of one agent and builds its observation at a given time;
@@ -96,11 +157,7 @@ class ObservationBuilder:
         self.scenario = scenario
         self.id = robot_id
         self.priority_mode = scenario.coordination == "priority"
-        self.radius = {r.id: r.params.radius for r in scenario.robots} | {
-            h.id: h.radius for h in scenario.humans
-        }
-        self.humans = {h.id for h in scenario.humans}
-        self.robots = {r.id for r in scenario.robots}
+        self.kinds = BodyKinds.of(scenario)
         self.mocap = MocapIntake() if mocap is None else mocap
         self.states: dict[str, RobotState] = {}
         self.teleop: Teleop | None = None
@@ -132,7 +189,7 @@ class ObservationBuilder:
 
     def build(self, now: float) -> Observation:
         """The observation at clock time ``now`` [s]."""
-        ids, ts, xs, ys, yaws, vxs, vys, trackeds = self.mocap.columns()
+        ids, (_, ts, xs, ys, yaws, _, _, trackeds), bodies = self.mocap.bodies(now, self.kinds)
         own = ids.index(self.id) if self.id in ids else None
         pose = None
         problem = ""
@@ -146,23 +203,7 @@ class ObservationBuilder:
             problem = f"stamped {ts[own] - now:.3f} s ahead (clock skew over {CLOCK_SKEW} s)"
         else:
             problem = f"{now - ts[own]:.3f} s old"
-        others = []
-        for i, body in enumerate(ids):
-            if i == own:
-                continue
-            fresh = trackeds[i] and is_fresh(now, ts[i], STALE_OTHER)
-            others.append(
-                Other(
-                    body,
-                    xs[i],
-                    ys[i],
-                    vxs[i] if fresh else 0.0,
-                    vys[i] if fresh else 0.0,
-                    self.radius.get(body, HUMAN_RADIUS),
-                    body in self.humans or body not in self.robots,
-                    fresh,
-                )
-            )
+        others = bodies if own is None else bodies[:own] + bodies[own + 1 :]
         neighbours = {}
         if self.priority_mode:
             timeout = self.scenario.replan.neighbour_timeout
@@ -177,9 +218,7 @@ class ObservationBuilder:
             and is_fresh(now, tele.t, self.scenario.hil.teleop_timeout)
         ):
             teleop = (tele.vx, tele.vy, tele.w)
-        return Observation(
-            now, pose, tuple(others), neighbours, teleop, self.estop, pose_problem=problem
-        )
+        return Observation(now, pose, others, neighbours, teleop, self.estop, pose_problem=problem)
 
 
 def tick_messages(
