@@ -385,6 +385,11 @@ class LocalTrajectory:
             sx[biased] = gx
             sy[biased] = gy
         sxl, syl = sx.tolist(), sy.tolist()
+        # nearest(S, xi_s) for every sample at once, kept up to date as nodes are added
+        # (exits are leaves: never the nearest): squared distance and index of each
+        # sample's nearest node so far. The first of equally near nodes wins, as argmin's.
+        near_d2 = (sx - x0) ** 2 + (sy - y0) ** 2
+        near_i = np.zeros(n_max, dtype=np.intp)
 
         r2 = self.radius * self.radius
         step, turn, tref = self.step, self.turn, self.theta_ref
@@ -397,11 +402,7 @@ class LocalTrajectory:
         for k in range(n_max):
             samples = k + 1
             qx, qy = sxl[k], syl[k]
-            # nearest(S, xi_s)
-            d2 = (xs[:n] - qx) ** 2 + (ys[:n] - qy) ** 2
-            if out:
-                d2[out] = np.inf  # exits are leaves
-            i = int(np.argmin(d2))
+            i = int(near_i[k])  # nearest(S, xi_s)
             xn, yn = float(xs[i]), float(ys[i])
             # P(xi_n, xi_s, tau_s)
             ex, ey = qx - xn, qy - yn
@@ -434,6 +435,11 @@ class LocalTrajectory:
                 if len(out) >= exits:
                     break
                 continue  # an exit is a leaf: the tree grows on from the others
+            later = slice(k + 1, n_max)
+            d2 = (sx[later] - xr) ** 2 + (sy[later] - yr) ** 2
+            closer = d2 < near_d2[later]
+            near_d2[later][closer] = d2[closer]
+            near_i[later][closer] = n - 1
             if dr2 > best_d2:
                 best, best_d2 = n - 1, dr2
         if out:
