@@ -2,7 +2,8 @@
 
 Subscribes the mocap frames (every body in one message, latest only; per-body poses until
 the first frame arrives, for pose sources that publish no frames, e.g. ROS 2 bridges), its
-own teleop, the e-stop, the clock (simulation), and in priority mode the other robots'
+own teleop, the e-stop, the clock (simulation: it follows the frames' stamps between the
+clock's messages, which come at ``sim.clock_rate``), and in priority mode the other robots'
 states; runs `AgentCore.step` at ``control.rate`` (10 Hz) of the clock, each robot at its
 own phase of the period (`tick_phase`: the agents of a host do not all wake on the same
 frame and queue for its cores); publishes ``cmd_vel`` every tick, its state every tick, its
@@ -143,6 +144,7 @@ class AgentNode:
             subscribe(session, keys.estop(self.ns), self._on_estop, EStop, self._reject),
             watch_liveliness(session, self.ns, self._on_alive, role="agent"),
         ]
+        self._follows_frames = isinstance(clock, SimClock)
         if isinstance(clock, SimClock):
             self._subs.append(
                 subscribe(session, keys.clock(self.ns), self._on_clock, Clock, self._reject)
@@ -200,6 +202,8 @@ class AgentNode:
         if is_foreign(now, msg.t):
             self._reject(key, f"frame stamped {msg.t:.3f} in the future of {now:.3f}")
             return
+        if self._follows_frames:  # the simulator's clock comes less often than its frames
+            self.clock.follow(msg.t)
         with self._lock:
             self.inputs.on_frame(msg)
             own = self.id in msg.bodies and msg.tracked[msg.bodies.index(self.id)]

@@ -5,6 +5,9 @@
 the announced speed, never running more than ``max_lead`` [s of sim time] ahead of the last
 message (so a paused or dead simulator freezes time instead of letting it run away); it
 refuses messages that go backwards or jump further ahead than the simulator could have run.
+A reader that also takes the simulator's mocap frames follows their stamps too
+(`SimClock.follow`): the simulator sends a frame every step but its clock only at
+``sim.clock_rate`` (20 Hz), so each agent wakes for one message per step instead of two.
 `ManualClock` is set by hand (tests, lockstep runner).
 
 All three offer ``now()`` and ``sleep_until(t, stop)``; a node's loop is written once:
@@ -35,6 +38,7 @@ from typing import Protocol
 __all__ = [
     "CLOCK_SKEW",
     "FUTURE_LIMIT",
+    "MAX_LEAD",
     "Clock",
     "ClockContinuity",
     "ManualClock",
@@ -51,6 +55,8 @@ CLOCK_SKEW = 0.1
 docstring): ten simulator steps at 100 Hz, or a hundred times a synced LAN's NTP offset."""
 FUTURE_LIMIT = 1.0
 """[s] a stamp further ahead of the reader's clock than this is not of the same clock."""
+MAX_LEAD = 0.05
+"""[s of sim time] how far a `SimClock` runs past its last message, by default."""
 
 
 def is_fresh(now: float, stamp: float, max_age: float, skew: float = CLOCK_SKEW) -> bool:
@@ -140,13 +146,16 @@ class ClockContinuity:
 
 
 class SimClock:
-    """Simulated time fed by `feed` (from ``<ns>/clock`` messages)."""
+    """Simulated time fed by `feed` (``<ns>/clock`` messages) and `follow` (the stamps of
+    the simulator's mocap frames)."""
 
-    def __init__(self, max_lead: float = 0.05, max_jump: float = 1.0) -> None:
+    def __init__(self, max_lead: float = MAX_LEAD, max_jump: float = 1.0) -> None:
         self.max_lead = max_lead
         self._cond = threading.Condition()
         self._follow = ClockContinuity(max_jump)
         self._follow.mono = time.monotonic()
+        self._fed = -float("inf")
+        """[s] the time of the last clock message taken by `feed`"""
 
     @property
     def max_jump(self) -> float:
@@ -165,9 +174,34 @@ class SimClock:
     def feed(self, t: float, speed: float) -> bool:
         """Take a clock message: simulated time ``t`` [s] running at ``speed`` x real time.
         Returns False (and ignores it) for a message that cannot be the simulator's
-        (`ClockContinuity`)."""
+        (`ClockContinuity`). A message behind the time `follow` reached, but not behind the
+        last clock message, is the simulator's and moves nothing (its step's frame came
+        first)."""
         with self._cond:
-            if not self._follow.accept(t, speed, time.monotonic()):
+            f = self._follow
+            if f.started and self._fed <= t < f.t:
+                # Behind a frame already followed, not behind the clock's own messages: the
+                # clock message of a step whose frame came first (another channel). Taken,
+                # and nothing to move.
+                self._fed = t
+                return True
+            if not f.accept(t, speed, time.monotonic()):
+                return False
+            self._fed = t
+            self._cond.notify_all()
+            return True
+
+    def follow(self, t: float, limit: float = CLOCK_SKEW) -> bool:
+        """Advance to ``t`` [s], the stamp of a message the simulator sent at its time ``t``
+        (a mocap frame), at the speed its last clock message announced. Only short steps:
+        never before the first clock message (no speed yet), never backwards, at most
+        ``limit`` [s] past `now` (a longer step is the clock messages' to make, under the
+        continuity rules of `feed`). False when the stamp was not followed."""
+        with self._cond:
+            f = self._follow
+            if not f.started or t - self._read(f) > limit:
+                return False
+            if not f.accept(t, f.speed, time.monotonic()):
                 return False
             self._cond.notify_all()
             return True
@@ -180,10 +214,12 @@ class SimClock:
 
     def now(self) -> float:
         with self._cond:
-            f = self._follow
-            if not f.started:
-                return f.t
-            return f.t + min((time.monotonic() - f.mono) * f.speed, self.max_lead)
+            return self._read(self._follow)
+
+    def _read(self, f: ClockContinuity) -> float:
+        if not f.started:
+            return f.t
+        return f.t + min((time.monotonic() - f.mono) * f.speed, self.max_lead)
 
     def wait_started(self, timeout: float, stop: threading.Event | None = None) -> bool:
         """Wait up to ``timeout`` wall seconds for the first clock message."""

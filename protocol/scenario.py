@@ -21,6 +21,7 @@ from typing import Any
 
 import yaml
 
+from protocol.clock import MAX_LEAD
 from protocol.errors import FleetError
 from protocol.keys import KeyExprError, validate_chunk
 from protocol.workspace import Workspace
@@ -53,6 +54,8 @@ __all__ = [
 
 COORDINATION_MODES = ("priority", "comm_free")
 SENSING_RULES = ("edge", "centre")
+CLOCK_RATE_MIN = 1.0 / MAX_LEAD
+"""[Hz] the slowest ``sim.clock_rate``: a reader of the clock alone never stands still."""
 """`ReplanParams.sensing`: how a body enters the sensing area."""
 ADVANCE_RULES = ("centre", "region")
 """`ControlParams.advance`: when a move's step is done."""
@@ -329,6 +332,12 @@ class SimParams:
 
     rate: float = 100.0
     """[Hz] integration and mocap publication rate."""
+    clock_rate: float = 20.0
+    """[Hz] how often the simulator publishes ``<ns>/clock`` while it publishes mocap frames
+    (every step without them): agents follow the frames' stamps in between
+    (`protocol.clock.SimClock.follow`). At least 20 Hz, so that a process reading the clock
+    alone, which extrapolates at most `protocol.clock.MAX_LEAD` (50 ms) past a message,
+    never stands still (`CLOCK_RATE_MIN`); at most ``rate``."""
     watchdog: float = 0.3
     """[s] a robot whose last command is older than this is stopped."""
     pose_noise: float = 0.0
@@ -956,6 +965,7 @@ def parse_scenario(
         SimParams,
         {
             "rate": lambda n: n.positive(10_000.0),
+            "clock_rate": lambda n: n.number(CLOCK_RATE_MIN, 10_000.0),
             "watchdog": lambda n: n.positive(),
             "pose_noise": lambda n: n.number(0.0, 1.0),
             "dropout": lambda n: n.number(0.0, 1.0),
@@ -992,6 +1002,13 @@ def parse_scenario(
             raise tn.get("script").error(f"no such teleop script file: {script}")
         teleop.append(TeleopSpec(rnode.value, script))
 
+    if sim.clock_rate > sim.rate:
+        raise ScenarioError(
+            source,
+            "sim.clock_rate",
+            f"{sim.clock_rate:g} Hz is faster than the simulator's steps (sim.rate "
+            f"{sim.rate:g} Hz): expected at most {sim.rate:g}",
+        )
     bodies = {r.id for r in robots} | {h.id for h in humans}
     for i, (body, _, _) in enumerate(sim.outages):
         if body not in bodies:
@@ -1055,11 +1072,13 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
         candidate = shipped_dir().joinpath(*parts[:-1], f"{stem}.yaml")
         if candidate.is_file():
             return candidate
-    raise ScenarioError(
-        str(name_or_path),
-        "",
-        f"no such scenario file (shipped scenarios: {', '.join(shipped_scenarios())})",
-    )
+    suite = parts[0] if len(parts) == 2 and parts[0] in SHIPPED_SUITES else None
+    if suite is not None:  # a suite's scenario: that suite's names
+        shipped = f"shipped in {suite}/: {', '.join(shipped_scenarios(suite))}"
+    else:
+        suites = ", ".join(f"{s}/<name> ({len(shipped_scenarios(s))})" for s in SHIPPED_SUITES)
+        shipped = f"shipped scenarios: {', '.join(shipped_scenarios())}; suites: {suites}"
+    raise ScenarioError(str(name_or_path), "", f"no such scenario file ({shipped})")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -3,11 +3,12 @@
 Integrates every robot at ``sim.rate`` (100 Hz) from its latest ``cmd_vel``, moves the people,
 and publishes what the Qualisys system would: every step one frame holding every body on
 ``<ns>/mocap_frame`` (what the agents read) and each body's pose on ``<ns>/mocap/<body>``
-(for tools, the recorder and the figures), plus the simulated clock on ``<ns>/clock``,
-optionally ``--speed K`` times faster than real time. Like the HEBI bridge it stops a
-robot whose command is older than ``sim.watchdog`` and every robot while the e-stop is
-engaged. Collisions and watchdog stops (a ``fault`` ``cmd_vel_stale``, as a bridge reports
-it) are published as events of the robots involved.
+(for tools, the recorder and the figures), plus the simulated clock on ``<ns>/clock`` at
+``sim.clock_rate`` (every step with ``--no-frames``: the agents follow the frames' stamps
+between clock messages), optionally ``--speed K`` times faster than real time. Like the
+HEBI bridge it stops a robot whose command is older than ``sim.watchdog`` and every robot
+while the e-stop is engaged. Collisions and watchdog stops (a ``fault`` ``cmd_vel_stale``,
+as a bridge reports it) are published as events of the robots involved.
 
 Commands are checked before use: the message's robot must match its key and be known,
 its time must be neither stale nor in the future; rejections are counted per key and
@@ -139,6 +140,10 @@ class SimNode:
         }
         self._frame_pub = declare_publisher(session, keys.mocap_frame(self.ns)) if frames else None
         self._clock_pub = declare_publisher(session, keys.clock(self.ns))
+        every = max(1, round(scenario.sim.rate / scenario.sim.clock_rate))
+        self.clock_every = every if frames else 1
+        """steps from one clock message to the next: the agents follow the frames' stamps
+        in between (`protocol.clock.SimClock.follow`); without frames, every step"""
         self._event_pubs = {
             r: declare_publisher(session, keys.event(self.ns, r)) for r in world.robot_ids
         }
@@ -194,7 +199,9 @@ class SimNode:
 
     # -- loop --------------------------------------------------------------------------------
 
-    def publish_world(self) -> None:
+    def publish_world(self, clock: bool = True) -> None:
+        """Publish the world at its time: the frame, each body's pose and, if ``clock``,
+        the clock message (`run` sends it every `clock_every` steps)."""
         t = self.world.t
         poses = self.world.poses()
         if self._frame_pub is not None:  # first: the agents wait for it
@@ -204,7 +211,8 @@ class SimNode:
                 self._pose_pubs[pose.body],
                 Pose(t=t, body=pose.body, x=pose.x, y=pose.y, yaw=pose.yaw, tracked=pose.tracked),
             )
-        publish(self._clock_pub, Clock(t=t, speed=self.speed))
+        if clock:
+            publish(self._clock_pub, Clock(t=t, speed=self.speed))
 
     def wait_for_agents(self, timeout: float, stop: threading.Event) -> None:
         """Publish poses at t = 0 until every robot's agent is alive, so no sim time passes
@@ -282,13 +290,17 @@ class SimNode:
         last = (start, start_t)
         next_report = 1.0
         behind_warned = False
+        steps, clocked = 0, True
         while not stop.is_set():
             if duration is not None and self.world.t >= duration - 1e-9:
                 break
             self.apply_commands()
             self.report_collisions(self.world.step(self.dt))
             self.report_watchdog_stops()
-            self.publish_world()
+            steps += 1
+            final_step = duration is not None and self.world.t >= duration - 1e-9
+            clocked = final_step or steps % self.clock_every == 0
+            self.publish_world(clock=clocked)
             if self.world.t >= next_report:
                 next_report += 1.0
                 self.report_rejections()
@@ -305,6 +317,8 @@ class SimNode:
                     )
                     behind_warned = True
                 next_wall = time.monotonic()
+        if not clocked:  # stopped between two clock messages: the clock ends where the world does
+            publish(self._clock_pub, Clock(t=self.world.t, speed=self.speed))
         self.report_rejections()  # what arrived since the last report
         self.report_timing(start, start_t, final=True)
 

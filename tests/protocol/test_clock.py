@@ -46,6 +46,30 @@ def test_sim_clock_follows_feed_and_never_runs_away() -> None:
     assert clock.now() >= 10.0
 
 
+def test_sim_clock_follows_frame_stamps_between_clock_messages() -> None:
+    """`follow` moves the clock to a frame's stamp, only after a clock message gave the
+    speed, never backwards and only by short steps (a long one is the clock's to make)."""
+    clock = SimClock(max_lead=0.05)
+    assert not clock.follow(0.01)  # no clock message yet: no speed to extrapolate at
+    assert not clock.started and clock.now() == 0.0
+    clock.feed(1.0, speed=0.5)
+    for k in range(1, 31):  # 0.3 s of frames, far past what extrapolation reaches
+        assert clock.follow(1.0 + 0.01 * k)
+    assert 1.3 <= clock.now() <= 1.3 + 0.05
+    assert clock.speed == 0.5  # the clock messages' speed, kept
+    assert not clock.follow(1.2)  # backwards
+    assert clock.now() >= 1.3
+    assert not clock.follow(1.3 + CLOCK_SKEW + 0.06)  # further than a frame can be ahead
+    assert clock.now() <= 1.35
+    assert clock.feed(1.3 + CLOCK_SKEW + 0.06, speed=0.5)  # the clock message may
+    assert clock.follow(1.5)
+    # A clock message behind the frames followed but not behind the clock's own messages
+    # (its step's frame came first, on another channel) is taken and moves nothing; one
+    # behind the clock's last message is refused.
+    assert clock.feed(1.48, speed=0.5) and clock.now() >= 1.5
+    assert not clock.feed(1.47, speed=0.5) and clock.now() >= 1.5
+
+
 def test_sim_clock_sleep_wakes_on_feed() -> None:
     clock = SimClock(max_jump=10.0)
     clock.feed(1.0, speed=1.0)

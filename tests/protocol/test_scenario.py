@@ -220,6 +220,18 @@ BROKEN = [
     ),
     ("no robots", lambda d: d.update(robots=[]), "robots", "at least one robot"),
     (
+        "clock too slow for a reader of the clock alone",
+        lambda d: d.update(sim={"clock_rate": 10}),
+        "sim.clock_rate",
+        "expected a number in [20, 10000], got 10",
+    ),
+    (
+        "clock faster than the steps",
+        lambda d: d.update(sim={"rate": 50, "clock_rate": 100}),
+        "sim.clock_rate",
+        "faster than the simulator's steps (sim.rate 50 Hz): expected at most 50",
+    ),
+    (
         "footprint too big",
         lambda d: d.update(defaults={"footprint": 1.2}),
         "defaults",
@@ -267,6 +279,18 @@ def test_missing_file_lists_shipped_scenarios() -> None:
     with pytest.raises(ScenarioError) as err:
         load_scenario("no_such_scenario")
     assert "no such scenario file" in str(err.value) and "exp1_local" in str(err.value)
+    assert "suites: encounters/<name> (" in str(err.value)
+
+
+def test_missing_suite_scenario_lists_that_suite() -> None:
+    """A wrong name in a suite lists the suite's scenarios, by the names that load."""
+    with pytest.raises(ScenarioError) as err:
+        load_scenario("encounters/walker")
+    text = str(err.value)
+    assert text.startswith("encounters/walker: ") and "shipped in encounters/: " in text
+    listed = text.split("shipped in encounters/: ")[1].rstrip(")").split(", ")
+    assert listed == list(shipped_scenarios("encounters")) and len(listed) >= 10
+    assert "encounters/walker_at_robot" in listed and "exp1_local" not in text
 
 
 def test_shipped_scenario_resolves_from_any_directory(tmp_path: Path, monkeypatch) -> None:
