@@ -145,7 +145,7 @@ class AgentNode:
             watch_liveliness(session, self.ns, self._on_alive, role="agent"),
         ]
         self._follows_frames = isinstance(clock, SimClock)
-        if isinstance(clock, SimClock):
+        if self._follows_frames:
             self._subs.append(
                 subscribe(session, keys.clock(self.ns), self._on_clock, Clock, self._reject)
             )

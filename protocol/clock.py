@@ -199,10 +199,11 @@ class SimClock:
         continuity rules of `feed`). False when the stamp was not followed."""
         with self._cond:
             f = self._follow
-            if not f.started or t - self._read(f) > limit:
+            if not f.started or t < f.t or t - self._read(f) > limit:
                 return False
-            if not f.accept(t, f.speed, time.monotonic()):
-                return False
+            # Not through `ClockContinuity.accept`: a jump it doubts stays doubted until
+            # the clock's own next message confirms it.
+            f.t, f.mono = t, time.monotonic()
             self._cond.notify_all()
             return True
 

@@ -54,9 +54,9 @@ __all__ = [
 
 COORDINATION_MODES = ("priority", "comm_free")
 SENSING_RULES = ("edge", "centre")
+"""`ReplanParams.sensing`: how a body enters the sensing area."""
 CLOCK_RATE_MIN = 1.0 / MAX_LEAD
 """[Hz] the slowest ``sim.clock_rate``: a reader of the clock alone never stands still."""
-"""`ReplanParams.sensing`: how a body enters the sensing area."""
 ADVANCE_RULES = ("centre", "region")
 """`ControlParams.advance`: when a move's step is done."""
 TIE_RULES = ("search", "lowest")

@@ -68,6 +68,10 @@ def test_sim_clock_follows_frame_stamps_between_clock_messages() -> None:
     # behind the clock's last message is refused.
     assert clock.feed(1.48, speed=0.5) and clock.now() >= 1.5
     assert not clock.feed(1.47, speed=0.5) and clock.now() >= 1.5
+    # A jump is doubted until the clock's next message confirms it, frames in between or not.
+    assert not clock.feed(40.0, speed=0.5) and clock.now() < 2.0
+    assert clock.follow(1.51) and not clock.follow(40.0)
+    assert clock.feed(40.01, speed=0.5) and clock.now() >= 40.01
 
 
 def test_sim_clock_sleep_wakes_on_feed() -> None:
