@@ -44,6 +44,8 @@ __all__ = ["TELEOP_RATE", "LockstepRun", "run_lockstep"]
 
 TELEOP_RATE = 50.0
 """[Hz] scripted operators publish at the joystick node's rate."""
+_FLAT = (Pose, MocapFrame)
+"""Message types whose decoding of their own encoding is an equal message."""
 
 
 class LockstepRun:
@@ -189,8 +191,9 @@ def run_lockstep(
 
     def sink(key: str, message: Message) -> None:
         payload = encode(message)
-        # A pose is flat: it decodes to an equal pose (and it is most of the samples).
-        recorded = message if type(message) is Pose else decode(payload)
+        # A pose and a frame are flat: each decodes to an equal message (and they are most
+        # of the samples; a NaN of an untracked body decodes to NaN).
+        recorded = message if type(message) in _FLAT else decode(payload)
         writer.write_decoded(key, payload, run.world.t, recorded)
         metrics.feed(key, recorded, to_ns(run.world.t) / 1e9)
 

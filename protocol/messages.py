@@ -588,6 +588,47 @@ def encode(message: Message) -> bytes:
 
     Values are validated as `decode` would, so a process cannot publish what others reject.
     """
+    if type(message) is Pose:  # most of the bus: the same bytes, checked without the specs
+        payload = _encode_plain_pose(message)
+        if payload is not None:
+            return payload
+    return _encode_fields(message)
+
+
+def _encode_plain_pose(p: Pose) -> bytes | None:
+    """A tracked or untracked pose of plain floats within their bounds, as `_encode_fields`
+    encodes it; None for anything else (NaN, ints, numpy scalars, an id not seen valid yet,
+    a value out of range), which `_encode_fields` checks field by field and names."""
+    t, x, y, yaw = p.t, p.x, p.y, p.yaw
+    if (
+        type(t) is float
+        and type(x) is float
+        and type(y) is float
+        and type(yaw) is float
+        and type(p.tracked) is bool
+        and type(p.body) is str
+        and p.body in _VALID_IDENTS
+        and 0.0 <= t <= MAX_TIME
+        and -MAX_POSITION <= x <= MAX_POSITION
+        and -MAX_POSITION <= y <= MAX_POSITION
+        and -MAX_ANGLE <= yaw <= MAX_ANGLE
+    ):
+        wire = {
+            "type": Pose.KIND,
+            "v": SCHEMA_VERSION,
+            "t": t,
+            "body": p.body,
+            "x": x,
+            "y": y,
+            "yaw": yaw,
+            "tracked": p.tracked,
+        }
+        return msgpack.packb(wire, use_bin_type=True)
+    return None
+
+
+def _encode_fields(message: Message) -> bytes:
+    """`encode`, every field through its checker."""
     cls = type(message)
     spec = _SPECS.get(cls)
     if spec is None:

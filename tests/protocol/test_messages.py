@@ -25,6 +25,7 @@ from protocol.messages import (
     TeamStatus,
     Teleop,
     Twist,
+    _encode_fields,
     decode,
     encode,
 )
@@ -184,6 +185,46 @@ def test_frame_nan_only_for_untracked_bodies_and_its_poses() -> None:
 def test_encode_refuses_what_decode_would_reject() -> None:
     with pytest.raises(DecodeError):
         encode(replace(EXAMPLES[2], vx=float("nan")))
+
+
+_pose_values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(min_value=-2e4, max_value=2e4),
+    st.integers(min_value=-(10**5), max_value=10**5),
+    st.sampled_from([0.0, -0.0, 1e4, -1e4, 100.0, -100.0, 1e10, 1e10 + 1e-3, -1e-300]),
+    st.none(),
+)
+
+
+@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    t=_pose_values,
+    x=_pose_values,
+    y=_pose_values,
+    yaw=_pose_values,
+    tracked=st.one_of(st.booleans(), st.integers(0, 1)),
+    body=st.sampled_from(["rosie0", "human0", "never_seen_before", "a/b", "", 7]),
+)
+def test_a_pose_encodes_as_field_by_field(t, x, y, yaw, tracked, body) -> None:
+    """`encode`'s shortcut for plain poses gives the bytes of the checked path, and refuses
+    what it refuses with the same error (`_encode_fields` names the field)."""
+    pose = Pose(t=t, body=body, x=x, y=y, yaw=yaw, tracked=tracked)
+    try:
+        expected = _encode_fields(pose)
+    except DecodeError as exc:
+        with pytest.raises(DecodeError) as err:
+            encode(pose)
+        assert (err.value.field, str(err.value)) == (exc.field, str(exc))
+        return
+    assert encode(pose) == expected
+    assert decode(expected) == pose or any(v != v for v in (x, y, yaw))
+
+
+def test_a_frame_decodes_to_an_equal_frame() -> None:
+    """The lockstep runner records a frame as it is, without decoding its own encoding."""
+    poses = [EXAMPLES[0], replace(EXAMPLES[0], body="rosie1", x=3, tracked=False)]
+    frame = MocapFrame.of(4.0, poses)
+    assert decode(encode(frame)) == frame
 
 
 # -- property tests: random bytes and random maps never raise anything but DecodeError ------
