@@ -344,6 +344,11 @@ class SimParams:
     """[m] standard deviation of position noise on published poses (yaw: same in rad)."""
     dropout: float = 0.0
     """probability that a published pose is untracked."""
+    slip: float = 0.0
+    """standard deviation of the wheels' velocity error, as a fraction of the commanded
+    speed (omni wheels slip; 0: each robot drives exactly its command). See `sim.world`."""
+    slip_time: float = 1.0
+    """[s] correlation time of the wheels' velocity error."""
     seed: int = 0
     outages: tuple[tuple[str, float, float], ...] = ()
     """scripted mocap outages ``(body, start [s], duration [s])``: the body is reported
@@ -969,6 +974,8 @@ def parse_scenario(
             "watchdog": lambda n: n.positive(),
             "pose_noise": lambda n: n.number(0.0, 1.0),
             "dropout": lambda n: n.number(0.0, 1.0),
+            "slip": lambda n: n.number(0.0, 0.5),
+            "slip_time": lambda n: n.positive(60.0),
             "seed": lambda n: n.integer(0),
             "outages": _read_outages,
         },

@@ -13,6 +13,7 @@ namespace: fleet
 duration: 180
 coordination: comm_free
 planning: {ties: lowest}      # of equally short routes the thesis planner's (Tables 6.1-6.2)
+sim: {slip: 0.05}             # the thesis' Rosies slip on their omni wheels (see sim/world.py)
 workspace:
   rows: 5
   cols: 6

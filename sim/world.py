@@ -12,6 +12,15 @@ Robots follow the omni kinematics (Eq. 4.1-4.3, exact over each step) from their
 command, saturated at their limits; a command older than ``sim.watchdog`` [s] is replaced by
 zero (a robot whose agent died stops by itself), as is every command while the e-stop is
 engaged. A collision is two discs overlapping; each new overlap of a pair is one collision.
+
+Wheels slip (``sim.slip``, off by default): a real omni base does not drive exactly the
+velocity it is commanded. Each robot executes its body-frame command plus ``speed * eps``
+on each translation axis (``speed`` the commanded translation speed [m/s]) and
+``|w| * eps`` on the rotation, ``eps`` a first-order Gauss-Markov process per robot and
+axis with standard deviation ``sim.slip`` (a fraction) and correlation time
+``sim.slip_time`` [s]. A robot commanded to stand still stands still. The process draws
+from its own random stream, so turning it on changes neither the people's walks nor the
+mocap noise.
 """
 
 from __future__ import annotations
@@ -71,6 +80,11 @@ class World:
     pose_noise: float = 0.0
     dropout: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    slip: float = 0.0
+    """standard deviation of the wheels' velocity error, a fraction of the commanded speed."""
+    slip_time: float = 1.0
+    """[s] correlation time of the wheels' velocity error."""
+    slip_rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng((0, 1)))
     t: float = 0.0
     estop: bool = False
     stats: _Stats = field(default_factory=_Stats)
@@ -82,6 +96,9 @@ class World:
         self.commands = np.zeros((n, 3))
         self.command_time = np.full(n, -math.inf)
         self._applied = np.zeros((n, 3))
+        # the slip process starts stationary: its first error is already of the stated spread
+        self._slip = self.slip_rng.normal(0.0, self.slip, (n, 3)) if self.slip > 0 else None
+        self._draw = np.empty((n, 3))
         self._stale = np.ones(n, dtype=bool)
         self.watchdog_stops: list[tuple[str, float, float]] = []
         """``(robot, t [s], last command [s])`` for each robot the watchdog stopped, in
@@ -100,7 +117,8 @@ class World:
     def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> World:
         """Robots at their start regions' centres facing +x (thesis 6.3: theta_i = 0)."""
         ws = scenario.workspace
-        rng = np.random.default_rng(scenario.sim.seed if seed is None else seed)
+        seed = scenario.sim.seed if seed is None else seed
+        rng = np.random.default_rng(seed)
         states = np.array([[*ws.center(r.start), 0.0] for r in scenario.robots], dtype=float)
         humans = [make_human(h, ws, rng) for h in scenario.humans]
         return cls(
@@ -115,6 +133,9 @@ class World:
             pose_noise=scenario.sim.pose_noise,
             dropout=scenario.sim.dropout,
             rng=rng,
+            slip=scenario.sim.slip,
+            slip_time=scenario.sim.slip_time,
+            slip_rng=np.random.default_rng((seed, 1)),
             outages=scenario.sim.outages,
         )
 
@@ -155,6 +176,8 @@ class World:
     def step(self, dt: float) -> list[Collision]:
         """Advance ``dt`` [s]; returns the collisions that began during the step."""
         applied = self.applied_commands()
+        if self._slip is not None:
+            applied = self._slipped(applied, dt)
         step_exact_batch(self.states, applied, dt, out=self._next)
         self.states, self._next = self._next, self.states
         self.states[:, 2] = wrap_angle(self.states[:, 2])
@@ -169,6 +192,22 @@ class World:
                 h.step(dt, self.t, around, i)
         self.t = round(self.t + dt, 9)  # no drift over hours of 10 ms steps
         return self._check_contacts()
+
+    def _slipped(self, applied: np.ndarray, dt: float) -> np.ndarray:
+        """The velocities the wheels deliver for ``applied`` over the next ``dt`` [s]: the
+        Gauss-Markov step ``eps <- k eps + slip sqrt(1 - k^2) n``, ``k = exp(-dt / slip_time)``
+        (stationary spread ``slip``), then the error scaled by the commanded speeds. In place
+        (``applied`` is this world's own buffer)."""
+        eps = self._slip
+        k = math.exp(-dt / self.slip_time)
+        self.slip_rng.standard_normal(out=self._draw)
+        eps *= k
+        eps += (self.slip * math.sqrt(1.0 - k * k)) * self._draw
+        speed = np.hypot(applied[:, 0], applied[:, 1])
+        applied[:, 0] += speed * eps[:, 0]
+        applied[:, 1] += speed * eps[:, 1]
+        applied[:, 2] += np.abs(applied[:, 2]) * eps[:, 2]
+        return applied
 
     def positions(self) -> np.ndarray:
         """``(n_robots + n_humans, 2)`` true positions [m], robots first."""

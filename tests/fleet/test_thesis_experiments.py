@@ -2,6 +2,7 @@
 the thesis shows them doing, through the whole pipeline (planner, executive, re-planning,
 mixing, safety filter, the simulated world).
 
+* experiment 1.1 (6.3): as many conflicts as the thesis' order (4), only rosie1 giving way;
 * experiment 2 (6.4): every goal visited, the forbidden R20 never entered, conflicts
   detected and resolved (the thesis counts 9 in 2.1);
 * experiment 1.2 (6.3) under the centre sensing rule: a person walking at random at 0.5 m/s,
@@ -79,6 +80,25 @@ def assert_safe_and_served(name: str, summary: dict) -> None:
         assert r["violations"] == 0, (rid, r)
         for alternatives in GOALS[name][rid]:
             assert any(r["visits"].get(g, 0) >= 1 for g in alternatives), (rid, r["visits"])
+
+
+@pytest.mark.slow
+def test_experiment_1_1_meets_as_often_as_the_thesis_and_only_rosie1_gives_way() -> None:
+    """The thesis counts 4 conflicts in 140 s. The two robots pass each other abreast on
+    neighbouring columns at 1.0-1.1 m, about the 1.075 m reach: with wheels that drive
+    exactly their commands, rosie1 (off its column by its turn at R15) passed outside it
+    all but once (1 encounter); with the Rosies' wheel slip (``sim.slip`` 0.05) some passes
+    come within it (5 here; 3-10 at 11 of seeds 0-11, 1 at seed 11)."""
+    summary, events, _ = run("exp1_local", 140.0)
+    assert summary["collisions"] == 0, summary
+    assert 4 / 3 <= summary["encounters"] <= 4 * 3, summary["encounters"]
+    r0, r1 = summary["robots"]["rosie0"], summary["robots"]["rosie1"]
+    for r in (r0, r1):
+        assert r["violations"] == 0 and r["goal_entries"] >= 10, r
+    # rosie1 re-plans around rosie0's broadcast trajectory; rosie0 never waits (6.3)
+    replans = {e.data.get("reason") for e in events if e.kind == "replan"}
+    assert r1["replans"] >= 1 and "conflict" in replans, r1
+    assert r0["stops"] == {}, r0
 
 
 @pytest.mark.slow

@@ -232,6 +232,18 @@ BROKEN = [
         "faster than the simulator's steps (sim.rate 50 Hz): expected at most 50",
     ),
     (
+        "wheels slipping more than half the command",
+        lambda d: d.update(sim={"slip": 0.8}),
+        "sim.slip",
+        "expected a number in [0, 0.5], got 0.8",
+    ),
+    (
+        "slip without a correlation time",
+        lambda d: d.update(sim={"slip": 0.05, "slip_time": 0}),
+        "sim.slip_time",
+        "expected a number greater than 0, got 0",
+    ),
+    (
         "footprint too big",
         lambda d: d.update(defaults={"footprint": 1.2}),
         "defaults",

@@ -195,6 +195,41 @@ def test_same_seed_same_world_different_seed_different_walk() -> None:
     assert a.poses() != c.poses()
 
 
+def test_slipping_wheels_err_by_the_stated_fraction_and_never_move_a_stopped_robot() -> None:
+    """sim.slip 0.05: the velocity the wheels deliver errs by 5 % of the commanded speed
+    (standard deviation, per axis), correlated over sim.slip_time; no command, no motion;
+    the same seed, the same drive (the seed is fixed: the figures below are not by chance)."""
+    s = scenario_with(slip=0.05, slip_time=1.0)
+    world, again = World.from_scenario(s), World.from_scenario(s)
+    v, steps = 0.3, 12_000  # 120 s at 0.3 m/s along world x (rosie0 faces +x)
+    start = world.states.copy()
+    track, track_again = np.empty((steps, 2)), np.empty((steps, 2))
+    for k in range(steps):
+        for w in (world, again):
+            w.set_command("rosie0", v, 0.0, 0.0, t=w.t)
+            w.step(DT)
+        track[k], track_again[k] = world.states[0, :2], again.states[0, :2]
+    np.testing.assert_array_equal(track, track_again)
+    # the delivered velocity, step by step, minus the command: the slip error [m/s]
+    err = np.diff(track, axis=0) / DT - np.array([v, 0.0])
+    assert np.std(err[:, 0]) / v == pytest.approx(0.05, rel=0.25)
+    assert np.std(err[:, 1]) / v == pytest.approx(0.05, rel=0.25)
+    lag = round(1.0 / DT)  # one correlation time: exp(-1) = 0.37
+    rho = np.corrcoef(err[:-lag, 1], err[lag:, 1])[0, 1]
+    assert 0.2 < rho < 0.55, rho
+    np.testing.assert_array_equal(world.states[1], start[1])  # rosie1, never commanded
+
+
+def test_slip_leaves_the_people_and_the_mocap_noise_as_they_were() -> None:
+    walker = [{"id": "h", "random_walk": {"speed": 0.8, "seed": 1}}]
+    slipping = World.from_scenario(scenario_with(humans=walker, slip=0.05, pose_noise=0.01))
+    exact = World.from_scenario(scenario_with(humans=walker, pose_noise=0.01))
+    for w in (slipping, exact):
+        run(w, 2.0, ("rosie0", 0.3, 0.0, 0.0))
+    assert slipping.true_pose("rosie0") != exact.true_pose("rosie0")
+    assert slipping.poses()[1:] == exact.poses()[1:]  # rosie1 (still) and the walker
+
+
 def test_dropouts_and_outages_report_untracked_nan() -> None:
     world = World.from_scenario(scenario_with(dropout=1.0))
     assert all(not p.tracked and math.isnan(p.x) for p in world.poses())
