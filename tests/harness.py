@@ -135,6 +135,16 @@ class RegionWatch:
             seen = {r for t, r in self.entries[robot] if t >= since}
         return set(goals) <= seen
 
+    def regions_since(self, robots: Iterable[str], since: float) -> set[str]:
+        """The regions ``robots`` entered at or after ``since`` [s], and, once the clock is
+        past it, the regions they are in now (a robot parked in a goal enters it no more)."""
+        robots = list(robots)
+        with self._lock:
+            out = {g for r in robots for t, g in self.entries[r] if t >= since}
+            if self.clock.now() >= since:
+                out |= {g for r in robots if (g := self._region[r]) is not None}
+        return out
+
     def until(self, t: float, timeout: float = 120.0) -> None:
         """Wait (at most ``timeout`` wall seconds) until the sim clock reaches ``t`` [s]."""
         assert wait_until(lambda: self.t >= t, timeout), f"sim clock stuck at {self.t:.2f}"

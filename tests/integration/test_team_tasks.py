@@ -20,6 +20,10 @@ from protocol.scenario import load_scenario, resolve_scenario_path
 from tests.harness import ProcessGroup, RegionWatch, free_port, ltl_fleet_command, wait_until
 
 GOALS = ("R3", "R16", "R25", "R12")
+REALLOCATE_AFTER = 3.0
+"""[s] the scenario's ``team.reallocate_after``, shortened for the test"""
+LEASE = 3.0
+"""[s] the token lease a re-allocation may wait for on top of it"""
 
 
 class Watch(RegionWatch):
@@ -49,7 +53,7 @@ class Watch(RegionWatch):
 def test_a_killed_robot_s_subtasks_are_taken_over(procs: ProcessGroup, tmp_path: Path) -> None:
     source = resolve_scenario_path("team_warehouse")
     document = yaml.safe_load(source.read_text())
-    document["team"]["reallocate_after"] = 3.0
+    document["team"]["reallocate_after"] = REALLOCATE_AFTER
     scenario_path = tmp_path / "team.yaml"
     scenario_path.write_text(yaml.safe_dump(document))
     scenario = load_scenario(scenario_path)
@@ -97,8 +101,15 @@ def test_a_killed_robot_s_subtasks_are_taken_over(procs: ProcessGroup, tmp_path:
         assert between_goals(), f"{victim} saw {sorted(watch.seen)} by t={watch.t:.1f}"
         procs.stop(victim, sig=9)
         t_kill = watch.t
-        assert wait_until(lambda: procs.procs["sim"].poll() is not None, 120), procs.describe()
-        assert procs.procs["sim"].returncode == 0, procs.describe()
+
+        # The run may end once the survivors have been in every goal after the latest the
+        # re-allocation may come (asserted below): the rest of it would show nothing new.
+        def covered() -> bool:
+            return set(GOALS) <= watch.regions_since(survivors, t_kill + REALLOCATE_AFTER + LEASE)
+
+        sim = procs.procs["sim"]
+        assert wait_until(lambda: sim.poll() is not None or covered(), 120), procs.describe()
+        assert procs.stop("sim", timeout=30) == 0, procs.describe()
     finally:
         watch.close()
     for robot in survivors:
@@ -118,7 +129,7 @@ def test_a_killed_robot_s_subtasks_are_taken_over(procs: ProcessGroup, tmp_path:
     assert all(victim not in e.data["available"] for e in events)
     assert any(f"{victim}: lost" in e.data["out"] for e in events)
     t_realloc = min(e.t for e in events)
-    assert t_realloc <= t_kill + 3.0 + 3.0  # reallocate_after, plus the token lease
+    assert t_realloc <= t_kill + REALLOCATE_AFTER + LEASE
 
     # After the re-allocation the survivors keep every goal of the team task served.
     regions_after = {

@@ -19,6 +19,8 @@ from sim.node import SimNode
 from sim.world import World
 from tests.harness import wait_until
 
+pytestmark = pytest.mark.process  # a real router
+
 SCENARIO = "exp1_local"
 
 
