@@ -14,9 +14,12 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   are no obstacles of its local plan. The path is tracked point to point (the thesis uses a
   PID; here the next point of the path is reached by feed-forward plus full correction) and
   broadcast as the committed trajectory.
-* **Communication-free mode** (5.2): every robot runs localTrajectory on an onset with every
+* **Communication-free mode** (5.2): a robot runs localTrajectory on an onset with every
   body in range as an obstacle (mocap only), and tracks the path's points with the local
-  MPC (Eq. 5.1: obstacle and trap-state terms).
+  MPC (Eq. 5.1: obstacle and trap-state terms). With ``replan.right_of_way`` (the default)
+  the robot that no body in range has the right of way over (`who_yields`, from what it
+  senses and the scenario's priorities: no message) keeps its course instead; without it
+  every robot re-plans, 5.2 as written.
 * After a path the task is re-planned from where it ended (the executive's belief followed
   the regions actually entered). No path within ``N_max`` samples: stop, wait
   ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
@@ -327,7 +330,15 @@ class Coordination:
         if active:
             self._last_conflict = t
         if self._refuge:
-            return self._yield(obs, active, t)
+            if not self._evasions(obs, active):
+                return self._yield(obs, active, t)
+            # A person walks at us while we give way: out of the person's way first (people
+            # do not stop for robots; holding on to the refuge route, the robot fled along
+            # the walk ahead of a faster person and was caught: the crowd, 3 of 14 seeds).
+            self._refuge = []
+            self._pending = True
+            self._finish_path()
+            self.emit("replan", reason="a person walks at us", **latency(self.ex.last_replan_ms))
         # Progress is getting closer to acceptance (`Executive.progress`: re-plans and
         # back-and-forth are not progress) or to the current step's region centre;
         # a conflict that comes and goes within CONFLICT_GAP counts as one.
@@ -353,6 +364,12 @@ class Coordination:
                 self._finish_path()
                 if self._evasions(obs, active):
                     self._pending = True  # still walking at us: out of its way again
+            elif self._in_a_walk(obs, active, self.path):
+                # The path ends in the walk of a person coming at us (it turned, or came
+                # faster than predicted): a robot tracking it flees along the walk and is
+                # caught (the crowd). Out of the person's way instead.
+                self.path = None
+                self._pending = True
             else:
                 return self._track(obs, bodies)
         if not active:
@@ -448,6 +465,17 @@ class Coordination:
             # the highest-priority robot in range moves freely (5.1), unless the robot ahead
             # is cornered (a dead end of a corridor) and it has the way out: it gives way
             return self._standoff(obs, active) or _NAVIGATE
+        if (
+            not self.priority_mode
+            and self.rp.right_of_way
+            and not any(self._yields_to(obs, o) for o in active)
+        ):
+            # Communication-free, no body in range has the right of way over us: keep our
+            # course (the safety filter on) rather than every robot re-planning around every
+            # other at once (a four-way crossing: all four wandered off for 10 s, then
+            # deadlocked in turn), unless the robot ahead is cornered (`_standoff`).
+            self._pending = False
+            return self._standoff(obs, active) or _NAVIGATE
         obstacles = self._obstacles(obs, active)
         if obstacles is None:
             return Decision(_ZERO, "wait", reason="a higher-priority broadcast")
@@ -498,6 +526,21 @@ class Coordination:
         )
         self._start(res.path, "local")
         return self._track(obs, bodies)
+
+    def _yields_to(self, obs: Observation, o: Other) -> bool:
+        """Whether we give way to body ``o`` in an encounter (`who_yields`: the shorter way
+        out of the other's way, a tie by priority, always to a person), judged from the
+        regions the two stand in, with the regions of the other bodies sensed as taken."""
+        if o.is_human or o.id not in self.priorities:
+            return True
+        x, y, _ = obs.pose
+        here = {self.ws.region_at(x, y), self.ws.region_at(o.x, o.y)}
+        taken = {
+            r for b in obs.others if b.id != o.id and (r := self.ws.region_at(b.x, b.y)) is not None
+        }
+        me = (self.id, self.spec.priority, (x, y))
+        them = (o.id, self.priorities[o.id], (o.x, o.y))
+        return who_yields(self.ws, me, them, taken - here)
 
     def _standoff(self, obs: Observation, active: list[Other]) -> Decision | None:
         """For a robot free to move on: the deadlock decision (`_on_deadlock`) when a robot

@@ -297,6 +297,13 @@ class ReplanParams:
     within the sensing radius R (centre distance ``d <= R + r``: a robot of 0.275 m is
     sensed at 1.075 m; the thesis as written, the default); ``centre``, its centre does
     (``d <= R``: at 0.8 m, so robots on neighbouring lanes 1 m apart never meet)."""
+    right_of_way: bool = True
+    """communication-free (5.2): a robot that no body in range has the right of way over
+    (`agents.replan.refuge.who_yields`: the regions sensed, then the scenario's priorities,
+    which every robot knows without talking) keeps its course on a conflict, under its
+    safety filter, and the others re-plan around it; false: every robot re-plans around
+    every body in range, 5.2 as written (issue 14: the four-way crossing served 9 goals in
+    120 s that way, 18 with the right of way)."""
 
 
 @dataclass(frozen=True)
@@ -950,6 +957,7 @@ def parse_scenario(
             "progress_distance": lambda n: n.positive(100.0),
             "shortcut": lambda n: n.boolean(),
             "sensing": lambda n: n.choice(SENSING_RULES),
+            "right_of_way": lambda n: n.boolean(),
         },
     )
     safety = _dataclass_section(

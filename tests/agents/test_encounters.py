@@ -12,6 +12,8 @@ too, with the efficiency against each robot alone.
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from fleet.lockstep import LockstepRun
@@ -27,8 +29,19 @@ SHORT = {"encounters/swap8_commfree": 90.0, "encounters/crossing_commfree": 90.0
 """[s] of sim time where 60 s is not enough for every robot to reach a goal"""
 
 
-def run(name: str, seconds: float) -> tuple[dict, list[tuple[str, Event]]]:
+def run(
+    name: str, seconds: float, seed: int | None = None, **replan
+) -> tuple[dict, list[tuple[str, Event]]]:
+    """The scenario ``name`` for ``seconds`` of sim time in lockstep, with ``sim.seed``
+    (the people's walks and the robots' random streams) and ``replan`` fields replaced; its
+    summary and every event with its key."""
     scenario = load_scenario(name)
+    if seed is not None:
+        scenario = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, seed=seed))
+    if replan:
+        scenario = dataclasses.replace(
+            scenario, replan=dataclasses.replace(scenario.replan, **replan)
+        )
     lock = LockstepRun(scenario)
     metrics = RunMetrics(scenario, task_monitor_factory())
     events: list[tuple[str, Event]] = []
@@ -103,3 +116,42 @@ def test_a_person_walking_straight_at_a_robot_is_evaded() -> None:
         or (e.kind == "mode" and "person" in str(e.data.get("reason", "")))
     ]  # fmt: skip
     assert evaded, "the robot should have got out of the person's way"
+
+
+@pytest.mark.slow
+def test_communication_free_the_robot_with_the_right_of_way_keeps_its_course() -> None:
+    """The crossing without messages: all four robots reach the junction together at 7 s.
+    West, first by priority (and no robot has the shorter way out), keeps its course while
+    the others plan around it; when every robot re-plans around every other at once (5.2 as
+    written, ``right_of_way: false``), West spends half the run on local paths (29 to 32 s
+    of 60 at four seeds; 0 to 4.5 s with the right of way)."""
+    summary, _ = run("encounters/crossing_commfree", 60.0)
+    without, _ = run("encounters/crossing_commfree", 60.0, right_of_way=False)
+    for s in (summary, without):
+        assert s["collisions"] == 0, s
+        assert all(r["violations"] == 0 for r in s["robots"].values()), s
+    first, thesis = summary["robots"]["west"], without["robots"]["west"]
+    assert first["modes_s"].get("local", 0.0) < 10.0, first
+    assert thesis["modes_s"].get("local", 0.0) > 20.0, thesis
+    served = sum(r["goal_entries"] for r in summary["robots"].values())
+    assert served > sum(r["goal_entries"] for r in without["robots"].values()), (summary, without)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "seconds"), [(9, 45.0), (17, 35.0)])
+def test_a_robot_that_gives_way_still_gets_out_of_a_walking_persons_way(
+    seed: int, seconds: float
+) -> None:
+    """The communication-free crowd at two seeds of its walks where a person used to walk
+    into a robot, at 38.9 s and at 30.4 s: the robot, giving way into a refuge (to a robot,
+    to another person), kept to its refuge route and fled along the walk of a faster
+    person. Getting out of the person's way comes first."""
+    summary, events = run("encounters/crowd_commfree", seconds, seed=seed)
+    assert summary["collisions"] == 0, summary
+    assert summary["min_distance"]["robot_human"] > 0.275 + 0.25
+    dropped = [
+        e
+        for _, e in events
+        if e.kind == "replan" and e.data.get("reason") == "a person walks at us"
+    ]
+    assert dropped, "a yield should have given way to an evasion"

@@ -244,6 +244,12 @@ BROKEN = [
         "expected a number greater than 0, got 0",
     ),
     (
+        "a right of way that is not a yes or no",
+        lambda d: d.update(replan={"right_of_way": "first"}),
+        "replan.right_of_way",
+        "expected true or false, got 'first'",
+    ),
+    (
         "footprint too big",
         lambda d: d.update(defaults={"footprint": 1.2}),
         "defaults",
