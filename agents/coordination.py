@@ -334,7 +334,7 @@ class Coordination:
                 return self._yield(obs, active, t)
             # A person walks at us while we give way: out of the person's way first (people
             # do not stop for robots; holding on to the refuge route, the robot fled along
-            # the walk ahead of a faster person and was caught: the crowd, 3 of 14 seeds).
+            # the walk ahead of a faster person and was caught: the crowd, 3 of 20 seeds).
             self._refuge = []
             self._pending = True
             self._finish_path()
@@ -548,16 +548,10 @@ class Coordination:
         give way (`who_yields`: ours is the shorter way out), decided at the encounter's
         onset rather than after the deadlock detector's window; None otherwise."""
         x, y, _ = obs.pose
-        taken = {r for o in obs.others if (r := self.ws.region_at(o.x, o.y)) is not None}
-        me = (self.id, self.spec.priority, (x, y))
         for o in active:
             if o.is_human or o.id not in self.priorities:
                 continue
-            if not self.ahead(x, y, o.x, o.y):
-                continue
-            here = {self.ws.region_at(x, y), self.ws.region_at(o.x, o.y)}
-            them = (o.id, self.priorities[o.id], (o.x, o.y))
-            if who_yields(self.ws, me, them, taken - here):
+            if self.ahead(x, y, o.x, o.y) and self._yields_to(obs, o):
                 return self._on_deadlock(obs, [o], obs.t)
         return None
 
