@@ -25,7 +25,7 @@ from protocol.scenario import load_scenario, shipped_scenarios
 SUITE = shipped_scenarios("encounters")
 STALL = 3.0
 """[s] the longest a robot may be held with nothing in reach (issue 14)"""
-SHORT = {"encounters/swap8_commfree": 90.0, "encounters/crossing_commfree": 90.0}
+SHORT = {"encounters/swap8_commfree": 90.0}
 """[s] of sim time where 60 s is not enough for every robot to reach a goal"""
 
 
