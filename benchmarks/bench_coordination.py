@@ -1,6 +1,7 @@
 """Coordination benchmark: the encounter suite, safe and live (issue 14).
 
     python benchmarks/bench_coordination.py [--quick] [--scenarios NAME,...] [--no-distributed]
+                                            [--seeds N] [--runs N]
 
 For every scenario of ``scenarios/encounters/`` (or those named):
 
@@ -23,6 +24,14 @@ conflict-based search: moves between neighbouring cells, no two robots in one ce
 swapping cells), converted at the robots' speed, as the lower bound. Our makespan is the
 time by which every robot has entered its goal (first leg of the crossing's shuttles).
 ``--quick`` runs 60 s of each.
+
+These runs are chaotic: one seed (`sim.seed`: the people's walks, the robots' random
+streams, the slip) is one trajectory: the communication-free crossing served 10 to 18 of
+its 28 goal entries over seeds 0-3.
+``--seeds N`` runs the lockstep and alone runs at the scenario's seed and the N - 1 after
+it and reports the mean efficiency beside the shipped seed's; ``--runs N`` makes N
+distributed runs, and the distributed/lockstep ratio is then of the two means (each
+distributed run is another trajectory: the processes' timing differs from run to run).
 
 The last line is one JSON object with every figure. Needs the ``bench`` extra
 (``pip install '.[bench]'``: pyrvo, cbs-mapf).
@@ -72,6 +81,11 @@ def lockstep(scenario: Scenario, seconds: float) -> tuple[dict, dict[str, float]
     while run.world.t < seconds - 1e-9:
         run.step(sink)
     return metrics.summary(), reached
+
+
+def reseeded(scenario: Scenario, seed: int) -> Scenario:
+    """``scenario`` with ``sim.seed`` = ``seed``."""
+    return replace(scenario, sim=replace(scenario.sim, seed=seed))
 
 
 def alone(scenario: Scenario, robot: str) -> Scenario:
@@ -178,6 +192,13 @@ def mapf_makespan(scenario: Scenario) -> float | None:
     return round(steps * ws.cell / scenario.robots[0].params.v_max, 1)
 
 
+def mean(values: list[float | None]) -> float | None:
+    """The mean of ``values``, None when any is None (a run that produced no summary)."""
+    if not values or any(v is None for v in values):
+        return None
+    return round(sum(values) / len(values), 3)
+
+
 def efficiency(summary: dict, alone_entries: dict[str, int]) -> float | None:
     total = sum(alone_entries.values())
     if not summary or not total:
@@ -202,11 +223,21 @@ def row(summary: dict) -> dict:
     }
 
 
+def alone_goal_entries(scenario: Scenario, seconds: float) -> dict[str, int]:
+    """Each robot's goal entries in ``seconds`` alone (no other robot, no people)."""
+    return {
+        r.id: lockstep(alone(scenario, r.id), seconds)[0]["robots"][r.id]["goal_entries"]
+        for r in scenario.robots
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="60 s of each scenario")
     ap.add_argument("--scenarios", default=None, help="comma-separated names (default: all)")
     ap.add_argument("--no-distributed", action="store_true", help="lockstep and alone only")
+    ap.add_argument("--seeds", type=int, default=1, help="lockstep seeds from the shipped one")
+    ap.add_argument("--runs", type=int, default=1, help="distributed runs of each scenario")
     args = ap.parse_args()
     names = args.scenarios.split(",") if args.scenarios else list(shipped_scenarios("encounters"))
     figures: dict[str, dict] = {}
@@ -216,18 +247,24 @@ def main() -> None:
         t0 = time.perf_counter()
         summary, reached = lockstep(scenario, seconds)
         wall = time.perf_counter() - t0
-        alone_entries = {
-            r.id: lockstep(alone(scenario, r.id), seconds)[0]["robots"][r.id]["goal_entries"]
-            for r in scenario.robots
-        }
+        alone_entries = alone_goal_entries(scenario, seconds)
         fig = {"seconds": seconds, "lockstep": row(summary) | {"wall_s": round(wall, 1)}}
         fig["alone_goal_entries"] = alone_entries
         fig["efficiency_lockstep"] = efficiency(summary, alone_entries)
+        per_seed = [fig["efficiency_lockstep"]]
+        for k in range(1, args.seeds):
+            other = reseeded(scenario, scenario.sim.seed + k)
+            per_seed.append(
+                efficiency(lockstep(other, seconds)[0], alone_goal_entries(other, seconds))
+            )
+        fig["efficiency_lockstep_seeds"] = per_seed
+        fig["efficiency_lockstep_mean"] = mean(per_seed)
         if not args.no_distributed:
-            dist = distributed(name, seconds)
-            fig["distributed"] = row(dist)
-            fig["efficiency_distributed"] = efficiency(dist, alone_entries)
-            e_l, e_d = fig["efficiency_lockstep"], fig["efficiency_distributed"]
+            runs = [distributed(name, seconds) for _ in range(args.runs)]
+            fig["distributed"] = [row(d) for d in runs]
+            fig["efficiency_distributed_runs"] = [efficiency(d, alone_entries) for d in runs]
+            fig["efficiency_distributed"] = mean(fig["efficiency_distributed_runs"])
+            e_l, e_d = fig["efficiency_lockstep_mean"], fig["efficiency_distributed"]
             fig["distributed_over_lockstep"] = round(e_d / e_l, 3) if e_l and e_d else None
         stem = name.split("/")[-1]
         if any(stem.startswith(s) for s in MAKESPAN_SUITES):
@@ -239,10 +276,11 @@ def main() -> None:
         figures[name] = fig
         lk = fig["lockstep"]
         line = (
-            f"{name:34s} eff {fig['efficiency_lockstep']} "
-            f"(distributed {fig.get('efficiency_distributed')}, ratio "
-            f"{fig.get('distributed_over_lockstep')}) coll {lk['collisions']}"
-            f"/{fig.get('distributed', {}).get('collisions')} stall {lk['longest_stall_s']} s"
+            f"{name:34s} eff {fig['efficiency_lockstep']} (mean of {args.seeds} seeds "
+            f"{fig['efficiency_lockstep_mean']}; distributed {fig.get('efficiency_distributed')}"
+            f", ratio {fig.get('distributed_over_lockstep')}) coll {lk['collisions']}"
+            f"/{[d['collisions'] for d in fig.get('distributed', [])]} stall "
+            f"{lk['longest_stall_s']} s"
         )
         if "orca" in fig:
             line += (
