@@ -262,7 +262,7 @@ class Coordination:
         self._retry_at = None
         self._waiting_since = None
         self._pending = False
-        self._finish_path()
+        self._finish_path(obs)
         self.emit("replan", reason="nothing in reach", **latency(self.ex.last_replan_ms))
         return _NAVIGATE
 
@@ -337,7 +337,7 @@ class Coordination:
             # the walk ahead of a faster person and was caught: the crowd, 3 of 20 seeds).
             self._refuge = []
             self._pending = True
-            self._finish_path()
+            self._finish_path(obs)
             self.emit("replan", reason="a person walks at us", **latency(self.ex.last_replan_ms))
         # Progress is getting closer to acceptance (`Executive.progress`: re-plans and
         # back-and-forth are not progress) or to the current step's region centre;
@@ -361,7 +361,7 @@ class Coordination:
             if self._pending and self._path_kind == "local":
                 self.path = None  # re-plan around the newcomer
             elif t >= self.path.t0 + self.path.duration - 1e-9:
-                self._finish_path()
+                self._finish_path(obs)
                 if self._evasions(obs, active):
                     self._pending = True  # still walking at us: out of its way again
             elif self._in_a_walk(obs, active, self.path):
@@ -858,7 +858,7 @@ class Coordination:
             # Moved off the route (a person drove it away): the refuge no longer leads
             # anywhere from here, so the task is re-planned from where the robot is.
             self._refuge = []
-            self._finish_path()
+            self._finish_path(obs)
             self.emit("replan", reason="off the refuge route", **latency(self.ex.last_replan_ms))
             return _NAVIGATE
         # Over, on the way to the refuge, once the blocker is out of reach (there is nothing
@@ -871,7 +871,7 @@ class Coordination:
                 self._clear_since = t
             if t - self._clear_since >= REFUGE_HOLD:
                 self._refuge = []
-                self._finish_path()
+                self._finish_path(obs)
                 return _NAVIGATE
         else:
             self._clear_since = None
@@ -889,10 +889,21 @@ class Coordination:
         self.last_path = path
         self._path_kind = kind
 
-    def _finish_path(self) -> None:
+    def _finish_path(self, obs: Observation) -> None:
+        """The path (or the refuge) is over: re-plan the task from where it ended, of
+        equally short routes one out of the regions of the bodies in range and of their way
+        ahead (`_way_of`). After a sidestep into the next lane, the search's route led the
+        robot back into the lane of the robot it had just passed, and backwards along it
+        (the crossing)."""
         self.path = None
+        shun: set[str] = set()
+        for body in self.sensed(obs):
+            shun.update(self._way_of(obs, body))
+            region = self.ws.region_at(body.x, body.y)
+            if region is not None:
+                shun.add(region)
         try:
-            self.ex.replan()  # from xi_f: the belief the executive tracked along the path
+            self.ex.replan(shun)  # from xi_f: the belief the executive tracked along the path
         except UnsatisfiableError as exc:  # never expected after a checked path
             self.emit("replan_failed", status="unsatisfiable", reason=str(exc)[:200])
 

@@ -12,7 +12,7 @@ in the deterministic lockstep runner, whose summaries must not depend on the mac
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 
 from agents.planning.errors import TrackingError, UnsatisfiableError
@@ -163,13 +163,14 @@ class Executive:
             self._index = 0
         self.revision += 1
 
-    def replan(self) -> Plan:
+    def replan(self, shun: Collection[str] = ()) -> Plan:
         """A new optimal plan from the current belief (never from the automaton's initial
-        state), around the regions in `avoid` first. Raises `UnsatisfiableError` when no
+        state), around the regions in `avoid` first; of equally short routes one out of
+        ``shun`` where it can (`RobotPlanner.plan`). Raises `UnsatisfiableError` when no
         plan exists from here."""
         t0 = self._timer() if self._timer is not None else 0.0
         try:
-            self.plan = self.planner.plan_around(self.belief, self.avoid, self._entered)
+            self.plan = self.planner.plan_around(self.belief, self.avoid, self._entered, shun)
         finally:
             if self._timer is not None:
                 self.last_replan_ms = (self._timer() - t0) * 1e3

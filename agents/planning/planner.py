@@ -235,13 +235,16 @@ class RobotPlanner:
 
     # -- planning ----------------------------------------------------------------------------
 
-    def plan(self, belief: Belief | None = None) -> Plan:
+    def plan(self, belief: Belief | None = None, shun: Collection[str] = ()) -> Plan:
         """The optimal plan from ``belief`` (the tracked current state; the initial belief
         when None), never from the automaton's initial state unless that is the belief.
-        Cached per (belief, revision). Raises `UnsatisfiableError` naming the robot and why."""
+        ``shun``: regions that of equally short routes the plan keeps out of where it can
+        (the way of bodies nearby; `agents.planning.tie_break`), at no cost. Cached per
+        (belief, revision, shun). Raises `UnsatisfiableError` naming the robot and why."""
         if belief is None:
             belief = self.initial_belief()
-        key = (belief, self.revision)
+        late = self._shunned(shun)
+        key = (belief, self.revision, late)
         hit = self._plans.get(key)
         if hit is not None:
             self._plans.move_to_end(key)
@@ -249,7 +252,7 @@ class RobotPlanner:
         x = self.ts.state(belief.region, belief.load)
         sources = [p for s in sorted(belief.states) if (p := self.product.pid(x, s)) >= 0]
         try:
-            lasso = optimal_lasso(self.field, sources, self.gamma, self.ties)
+            lasso = optimal_lasso(self.field, sources, self.gamma, self.ties, late)
         except UnsatisfiableError as exc:
             raise UnsatisfiableError(self._why(belief, x, exc.reason), self.robot_id) from None
         plan = make_plan(self.product, lasso, belief.states, self.revision, self.blocked)
@@ -258,8 +261,16 @@ class RobotPlanner:
             self._plans.popitem(last=False)
         return plan
 
+    def _shunned(self, shun: Collection[str]) -> frozenset[int]:
+        ws = self.ts.workspace
+        return frozenset(ws.index(r) for r in shun if r in ws)
+
     def plan_around(
-        self, belief: Belief, avoid: Collection[str], recency: Mapping[str, int] | None = None
+        self,
+        belief: Belief,
+        avoid: Collection[str],
+        recency: Mapping[str, int] | None = None,
+        shun: Collection[str] = (),
     ) -> Plan:
         """A plan that does for the task what it can without entering ``avoid`` (regions
         a standing body holds for now), then goes on optimally: its prefix walks, around
@@ -271,11 +282,11 @@ class RobotPlanner:
         ``recency`` (region -> when it was last entered, any increasing count) makes that
         the goal served longest ago (then the nearest). So a robot serves its other goals
         first and comes back for the held one, and a route with a way around takes it. The
-        plan itself when ``avoid`` is empty.
+        plan itself when ``avoid`` is empty. ``shun`` as in `plan` (for the optimal lasso).
         Raises `UnsatisfiableError` as `plan` does."""
         avoid = [r for r in avoid if r in self.ts.workspace and r != belief.region]
         if not avoid:
-            return self.plan(belief)
+            return self.plan(belief, shun)
         p, field = self.product, self.field
         x = self.ts.state(belief.region, belief.load)
         sources = [q for s in sorted(belief.states) if (q := p.pid(x, s)) >= 0]
@@ -328,7 +339,7 @@ class RobotPlanner:
         while walk[-1] not in sources:
             walk.append(int(pred[walk[-1]]))
         walk.reverse()
-        rest = optimal_lasso(field, [target], self.gamma, self.ties)
+        rest = optimal_lasso(field, [target], self.gamma, self.ties, self._shunned(shun))
         lasso = Lasso(
             prefix=(*walk, *rest.prefix[1:]),
             cycle=rest.cycle,

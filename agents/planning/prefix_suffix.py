@@ -23,8 +23,8 @@ is solved directly: the nearest state of any cycle through F*, closed by its sho
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components, dijkstra
@@ -68,12 +68,17 @@ class Lasso:
 
 
 def optimal_lasso(
-    field: PotentialField, sources: Sequence[int], gamma: float, ties: str = "search"
+    field: PotentialField,
+    sources: Sequence[int],
+    gamma: float,
+    ties: str = "search",
+    shun: Collection[int] = (),
 ) -> Lasso:
     """The optimal lasso from any of ``sources`` (product states, distance 0) in the current
     masked product of ``field``; of equally short routes, ``ties`` says which
-    (`agents.planning.tie_break`). Raises `UnsatisfiableError` when no cycle through F* is
-    reachable."""
+    (`agents.planning.tie_break`), and with ``shun`` (region indices) one that keeps out of
+    those regions where an equally short one can (`route_key`). Raises
+    `UnsatisfiableError` when no cycle through F* is reachable."""
     if gamma < 0 or not np.isfinite(gamma):
         raise ValueError(f"gamma must be finite and >= 0, got {gamma}")
     if ties not in TIE_RULES:
@@ -87,8 +92,9 @@ def optimal_lasso(
             "the product has no accepting cycle: no run of this workspace satisfies the task"
         )
     members = np.flatnonzero(fstar)
+    key = route_key(field.product) if ties == "lowest" else None
     if members.size == 1 and gamma > 0.0:
-        return _single_accepting(field, src, int(members[0]), gamma, ties)
+        return _out_of(field, src, _single_accepting(field, src, int(members[0]), gamma, key), shun)
     dist0, pred0, _ = dijkstra(
         field.forward, directed=True, indices=src, min_only=True, return_predecessors=True
     )
@@ -96,7 +102,7 @@ def optimal_lasso(
     if cands.size == 0:
         raise UnsatisfiableError("no accepting cycle is reachable from the start")
     if gamma == 0.0:
-        return _nearest_cycle(field, src, dist0, pred0, ties)
+        return _out_of(field, src, _nearest_cycle(field, src, dist0, pred0, key), shun)
 
     p = field.product
     rindptr, rindices = p.rindptr, p.rindices
@@ -139,9 +145,9 @@ def optimal_lasso(
         back = _path_back(pf, c)  # f ... c
         cycle = to_f[1:] + back[1:]
         cycle_cost = float(round_trip)
-    if ties == "lowest":
-        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost)
-    return Lasso(
+    if key is not None:
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost, key)
+    lasso = Lasso(
         prefix=tuple(prefix),
         cycle=tuple(cycle),
         accepting=f,
@@ -150,10 +156,54 @@ def optimal_lasso(
         gamma=gamma,
         distances=dist0,
     )
+    return _out_of(field, src, lasso, shun)
+
+
+def _out_of(field: PotentialField, src: np.ndarray, lasso: Lasso, shun: Collection[int]) -> Lasso:
+    """``lasso`` with its walk to the next change of Büchi state (the next goal the task
+    records), where it enters a ``shun`` region, replaced by the shortest one that keeps out
+    of them (`agents.planning.tie_break.route_key`) when that enters fewer of them. That
+    stretch may run past the prefix into the cycle (the prefix is the shortest walk onto the
+    cycle, not to the goal): the entry then moves to where the stretch ends and the cycle is
+    the same cycle from there, so the robot drives no farther; only the split between prefix
+    and suffix cost moves."""
+    if not shun:
+        return lasso
+    p = field.product
+    walk = [*lasso.prefix, *lasso.cycle]
+    q0 = int(p.nba_state[walk[0]])
+    k = next((i for i in range(1, len(walk)) if int(p.nba_state[walk[i]]) != q0), None)
+    if k is None:
+        return lasso
+    target = walk[k]
+    away = np.fromiter(shun, dtype=np.int64, count=len(shun))
+
+    def entered(stretch: Sequence[int]) -> int:
+        """how many of the stretch's states (after its first) lie in a shunned region"""
+        states = p.ts_state[np.asarray(stretch[1:], dtype=np.int64)]
+        return int(np.isin(p.ts.region_of[states], away).sum())
+
+    before = entered(walk[: k + 1])
+    if not before:
+        return lasso
+    dist, pred, _ = dijkstra(
+        field.forward, directed=True, indices=src, min_only=True, return_predecessors=True
+    )
+    if not np.isfinite(dist[target]):
+        return lasso
+    route = lowest_walk(field.reverse, dist, pred, target, route_key(p, shun))
+    if entered(route) >= before:
+        return lasso  # no way round them: the search's route (through a door, say) stays
+    n = len(lasso.prefix)
+    if k < n:  # within the prefix, a shortest walk: the cost stays
+        return replace(lasso, prefix=(*route, *lasso.prefix[k + 1 :]))
+    j = k - n  # the stretch ends on the cycle: enter it there
+    cycle = (*lasso.cycle[j + 1 :], *lasso.cycle[: j + 1])
+    return replace(lasso, prefix=tuple(route), cycle=cycle, prefix_cost=float(dist[target]))
 
 
 def _single_accepting(
-    field: PotentialField, src: np.ndarray, f: int, gamma: float, ties: str
+    field: PotentialField, src: np.ndarray, f: int, gamma: float, key: np.ndarray | None
 ) -> Lasso:
     """F* = {f}: ``d(., f)`` is V and its next states (no backward search); ``d(P0, f)`` and
     the shortest cycle through f follow from V too, which bounds both remaining searches.
@@ -211,8 +261,8 @@ def _single_accepting(
         cycle = _path_forward(field.toward_fstar(), c)[1:] + _path_back(pf, c)[1:]
         cycle_cost = float(V[c] + df[c])
     prefix = _path_back(pred0, c)
-    if ties == "lowest":
-        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost)
+    if key is not None:
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, cycle_cost, key)
     return Lasso(
         prefix=tuple(prefix),
         cycle=tuple(cycle),
@@ -226,7 +276,11 @@ def _single_accepting(
 
 
 def _nearest_cycle(
-    field: PotentialField, src: np.ndarray, dist0: np.ndarray, pred0: np.ndarray, ties: str
+    field: PotentialField,
+    src: np.ndarray,
+    dist0: np.ndarray,
+    pred0: np.ndarray,
+    key: np.ndarray | None,
 ) -> Lasso:
     """gamma = 0: enter the nearest state that lies on some cycle through F*."""
     graph = active_structure(field.product, field.blocked)
@@ -253,8 +307,8 @@ def _nearest_cycle(
     else:
         cycle = _path_back(pf, f)[1:] + _path_forward(pb, f)[1:]
     prefix = _path_back(pred0, c)
-    if ties == "lowest":
-        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, float(round_trip[f]))
+    if key is not None:
+        prefix, cycle = _lowest_routes(field, dist0, pred0, c, f, float(round_trip[f]), key)
     return Lasso(
         prefix=tuple(prefix),
         cycle=tuple(cycle),
@@ -273,11 +327,11 @@ def _lowest_routes(
     c: int,
     f: int,
     cycle_cost: float,
+    key: np.ndarray,
 ) -> tuple[list[int], list[int]]:
     """The prefix (start -> c) and the cycle (the states after c, ending with c, through f)
-    of the lasso entering at ``c``, each on its lowest-numbered shortest route
+    of the lasso entering at ``c``, each on its lowest-``key`` shortest route
     (`agents.planning.tie_break`). ``dist0``, ``pred0``: the search from the start."""
-    key = route_key(field.product)
     rev = field.reverse
     prefix = lowest_walk(rev, dist0, pred0, c, key)
     limit = cycle_cost * (1 + 1e-9) + 1e-9

@@ -21,9 +21,19 @@ predecessor of ``v`` on a shortest route when ``d(u) + w(u, v) = d(v)``; among t
 the least `route_key` (region number, then product state id). Zero-cost transitions (stays,
 load changes in place) are followed only where no costed one is tight, through the search's
 own predecessor array, so the walk always ends.
+
+The same walk keeps a re-plan out of the way of the bodies a robot has just given way to or
+gone around (`RobotPlanner.plan`'s ``shun``): their regions come last in the key and the
+regions farther from them first, so of the equally short routes to the next goal one that
+keeps out of them is taken, at no cost; where none enters fewer of them (a door every route
+passes), the search's route stays. In the four-way crossing a robot that had sidestepped
+into the next lane was sent back by the search's route into the lane of the robot it had
+just passed, and pushed back along it.
 """
 
 from __future__ import annotations
+
+from collections.abc import Collection
 
 import numpy as np
 import scipy.sparse as sp
@@ -33,12 +43,23 @@ from agents.planning.product import Product
 __all__ = ["lowest_walk", "route_key"]
 
 
-def route_key(product: Product) -> np.ndarray:
-    """``(N,)`` int64 order of the product's states for ties: region number first, then the
-    state id (Büchi state, load)."""
+def route_key(product: Product, shun: Collection[int] = ()) -> np.ndarray:
+    """``(N,)`` int64 order of the product's states for ties: region number, then the state
+    id (Büchi state, load). With ``shun`` (region indices): the states of those regions
+    last, and before that the farther a state's region is from them (centre to centre, cm)
+    the earlier, so a route that cannot keep out of them keeps its distance from them where
+    it can."""
     n = product.num_states
     region = product.ts.region_of[product.ts_state].astype(np.int64)
-    return region * n + np.arange(n, dtype=np.int64)
+    key = region * n + np.arange(n, dtype=np.int64)
+    if not shun:
+        return key
+    centres = product.ts.workspace.centers()
+    away = np.fromiter(shun, dtype=np.int64, count=len(shun))
+    gap = np.linalg.norm(centres[:, None, :] - centres[None, away, :], axis=2).min(axis=1)
+    near = np.rint(100.0 * (gap.max() - gap)).astype(np.int64)  # 0 for the farthest
+    near[away] = int(near.max()) + 1
+    return near[region] * (int(region.max()) + 1) * n + key
 
 
 def lowest_walk(

@@ -178,3 +178,22 @@ def test_a_person_walking_at_a_robot_is_evaded_to_its_other_side_when_ours_is_ta
     obs = Observation(0.0, (1.0, 0.0, 0.0), (person, beside))
     taken = core.coord._evade(obs, [person, beside])
     assert taken is not None and taken.command.vx > 0.3 and abs(taken.command.vy) < 1e-6  # east
+
+
+def test_after_a_local_path_the_replan_keeps_out_of_the_way_of_the_robot_in_range() -> None:
+    # The crossing's east robot ([]<> R22 && []<> R28) ends a sidestep in R21, below its
+    # street's centre row, with west driving east along that row beside it. Of the equally
+    # short routes to R22 the plain re-plan drives back up into west's way (R28, R27, ...);
+    # the re-plan at the end of the path keeps to the row below.
+    scenario = load_scenario("encounters/crossing")
+    core = AgentCore(scenario, "east")
+    core.executive.observe("R21")
+    core.executive.replan()
+    plain = core.executive.upcoming(7)
+    assert plain[:2] == ("R28", "R27")
+    west = Other("west", 2.3, -0.3, vx=0.35)  # in R27, driving to R28
+    core.coord._finish_path(Observation(0.0, (3.0, -1.0, 0.0), (west,)))
+    assert core.executive.upcoming(7) == ("R20", "R19", "R18", "R17", "R16", "R15", "R22")
+    # nobody in range: the plain plan again
+    core.coord._finish_path(Observation(0.1, (3.0, -1.0, 0.0), ()))
+    assert core.executive.upcoming(7) == plain

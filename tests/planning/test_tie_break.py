@@ -91,3 +91,56 @@ def test_the_rule_is_the_scenarios_choice_and_the_search_s_route_is_as_short() -
     plan = RobotPlanner.from_scenario(searched, "rosie1").plan()
     assert plan.suffix_regions == ("R17", "R23", "R22", "R21", "R22", "R23")
     assert plan.cost.total == 60
+
+
+def _crossing_east_at(region: str) -> tuple[RobotPlanner, object]:
+    """The crossing's east robot (``[]<> R22 && []<> R28`` from R28) tracked into
+    ``region``, beside its street's centre row (R22 ... R28)."""
+    planner = RobotPlanner.from_scenario(load_scenario("encounters/crossing"), "east")
+    return planner, planner.advance(planner.initial_belief(), region)
+
+
+def _to_goal(plan, goal: str) -> tuple[str, ...]:
+    regions = (*plan.prefix_regions, *plan.suffix_regions)
+    return regions[: regions.index(goal) + 1]
+
+
+def test_a_shunned_way_is_left_for_an_equally_short_route_to_the_next_goal() -> None:
+    # From R21 (the row below the centre row's east end) to the goal R22: 7 moves by many
+    # routes. The robot just passed is in the centre row: a re-plan that shuns it keeps to
+    # the lower row, as short.
+    planner, belief = _crossing_east_at("R21")
+    plain = planner.plan(belief)
+    centre = ("R23", "R24", "R25", "R26", "R27", "R28")
+    # the optimal lasso enters its cycle at R28 and drives the centre row to R22
+    assert plain.prefix_regions == ("R28",)
+    assert _to_goal(plain, "R22") == ("R28", "R27", "R26", "R25", "R24", "R23", "R22")
+    shunned = planner.plan(belief, shun=centre)
+    route = _to_goal(shunned, "R22")
+    assert route == ("R20", "R19", "R18", "R17", "R16", "R15", "R22")
+    # the same distance to the goal and the same cycle from there on (entered at R22 now:
+    # the prefix cost takes the stretch the cycle's cost counted before)
+    assert shunned.prefix_regions == route
+    assert shunned.cost.prefix == plain.cost.prefix + 6
+    assert shunned.cost.suffix == plain.cost.suffix
+    assert sorted(shunned.suffix_regions) == sorted(plain.suffix_regions)
+    assert planner.plan(belief, shun=()) is plain  # no shun: the cached optimal plan
+
+
+def test_a_route_that_cannot_enter_fewer_shunned_regions_is_the_search_s() -> None:
+    # The goal itself is shunned (a robot stands beside it, a door every route passes):
+    # no route enters fewer shunned regions, so the plan is the plain one, not another
+    # equally short one picked by the tie order.
+    planner, belief = _crossing_east_at("R21")
+    plain = planner.plan(belief)
+    assert planner.plan(belief, shun=("R22",)).prefix_regions == plain.prefix_regions
+
+
+def test_a_shunned_region_no_equally_short_route_avoids_is_kept() -> None:
+    # R23 is on every shortest route from R24 to R22: the plan is the plain one.
+    planner, belief = _crossing_east_at("R27")
+    belief = planner.advance(planner.advance(planner.advance(belief, "R26"), "R25"), "R24")
+    plain = planner.plan(belief)
+    shunned = planner.plan(belief, shun=("R23",))
+    assert _to_goal(shunned, "R22") == _to_goal(plain, "R22") == ("R23", "R22")
+    assert shunned.cost.total == plain.cost.total
