@@ -20,6 +20,12 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   the robot that no body in range has the right of way over (`who_yields`, from what it
   senses and the scenario's priorities: no message) keeps its course instead; without it
   every robot re-plans, 5.2 as written.
+* **Crossing traffic** (both modes): a robot that would drive into the way of a body moving
+  across it (a robot of higher priority or a person in priority mode; any body it gives way
+  to communication-free), where standing still keeps the clearance, holds in place and
+  drives on once driving on is clear (`agents.replan.crossing`) instead of a local path out
+  and back: at an intersection a sidestep costs the way out and back and often lands in the
+  crossing body's way.
 * After a path the task is re-planned from where it ended (the executive's belief followed
   the regions actually entered). No path within ``N_max`` samples: stop, wait
   ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
@@ -49,6 +55,7 @@ from agents.replan import (
     backoff_target,
     body_obstacle,
 )
+from agents.replan.crossing import CrossingBody, crossing_verdict
 from agents.replan.occupancy import STAND_SPEED, Occupancy
 from agents.replan.refuge import REFUGE_DEPTH, REFUGE_TOWARD, refuge_route, who_yields
 from protocol.messages import RobotState
@@ -61,6 +68,7 @@ if TYPE_CHECKING:
 __all__ = [
     "AHEAD_ANGLE",
     "CONFLICT_GAP",
+    "CROSSING_HORIZON",
     "EVADE_MARGIN",
     "EVADE_SPEED",
     "GIVE_WAY_TIME",
@@ -143,6 +151,8 @@ GIVE_WAY_TIME = 10.0
 """[s] after a standoff decided in our favour, the other body gives way: its onsets do not
 make us re-plan around it for this long (we keep our course, the safety filter keeps the
 distance)."""
+CROSSING_HORIZON = 3.0
+"""[s] how far ahead a body crossing our way is predicted (`crossing_verdict`)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,6 +237,7 @@ class Coordination:
         """body -> until when [s] it gives way to us (a standoff decided for us)"""
         self._held_alone_since: float | None = None
         self._around_revision = -1
+        self._crossing_hold = False
 
     # -- the tick ----------------------------------------------------------------------------
 
@@ -374,6 +385,7 @@ class Coordination:
                 return self._track(obs, bodies)
         if not active:
             self._pending = False
+            self._crossing_hold = False
             self._waiting_since = None
             self._retry_at = None
             return _NAVIGATE
@@ -479,7 +491,14 @@ class Coordination:
         obstacles = self._obstacles(obs, active)
         if obstacles is None:
             return Decision(_ZERO, "wait", reason="a higher-priority broadcast")
+        verdict = self._crossing(obs, active)
+        if verdict == "hold":
+            self._crossing_hold = True  # judged again at the next tick
+            return Decision(_ZERO, "wait", reason="crossing traffic")
+        was_holding, self._crossing_hold = self._crossing_hold, False
         self._pending = False
+        if verdict == "go" and was_holding:
+            return _NAVIGATE
         timer = self.timer or _no_timer
         t0 = timer()
         res = self._sidestep(obs, active, obstacles)
@@ -526,6 +545,32 @@ class Coordination:
         )
         self._start(res.path, "local")
         return self._track(obs, bodies)
+
+    def _crossing(self, obs: Observation, active: list[Other]) -> str:
+        """`crossing_verdict` against the bodies in range we must keep out of the way of
+        (priority mode: all but the cooperating lower-priority robots, which give way to
+        us), driving on meaning full speed toward where the plan goes (`way`)."""
+        x, y, _ = obs.pose
+        mine = self.spec.priority
+        bodies = [
+            CrossingBody(o.x, o.y, o.vx if o.tracked else 0.0, o.vy if o.tracked else 0.0)
+            for o in active
+            if not (
+                self.priority_mode
+                and not o.is_human
+                and o.id in self.priorities
+                and self.priorities[o.id] > mine
+                and o.id in obs.neighbours
+            )
+        ]
+        if not bodies:
+            return "go"
+        way = self.way(x, y)
+        v = self.params.v_max
+        clearance = self.params.safe_distance + EVADE_MARGIN
+        return crossing_verdict(
+            x, y, v * math.cos(way), v * math.sin(way), bodies, clearance, CROSSING_HORIZON
+        )
 
     def _yields_to(self, obs: Observation, o: Other) -> bool:
         """Whether we give way to body ``o`` in an encounter (`who_yields`: the shorter way
@@ -622,19 +667,22 @@ class Coordination:
         return False
 
     def _evade(self, obs: Observation, active: list[Other]) -> Decision | None:
-        """Full speed along the first heading of `_evasions` whose next half cell lies in
-        free space (no task check: safety over task; the safety filter keeps walls, blocked
-        regions and bodies), or None when nobody walks at us."""
+        """Full speed along the heading of `_evasions` whose next half cell lies in free
+        space and whose step is clear of the other bodies (`_step_clear`), the shortest such
+        (else the first in free space; no task check: safety over task; the safety filter
+        keeps walls, blocked regions and bodies), or None when nobody walks at us."""
         x, y, theta = obs.pose
-        choice = None
+        choice, best = None, math.inf
         for heading, need in self._evasions(obs, active):
             ux, uy = math.cos(heading), math.sin(heading)
             probe = self.ws.region_at(x + 0.5 * self.ws.cell * ux, y + 0.5 * self.ws.cell * uy)
             if probe is None or probe in self.ws.blocked:
                 continue
-            if self._step_clear(obs, ux, uy, need):
-                choice = (ux, uy)
-                break
+            if self._step_clear(obs, ux, uy, need) and need < best:
+                # The shortest clear way out, on either side of the walk: with the robot
+                # near the line of walk the other side is as near, and holding on to ours
+                # with a robot beside us there, it was boxed in and caught (the crowd).
+                choice, best = (ux, uy), need
             choice = choice or (ux, uy)  # every way out runs into someone: the first
         if choice is None:
             return None

@@ -197,3 +197,54 @@ def test_after_a_local_path_the_replan_keeps_out_of_the_way_of_the_robot_in_rang
     # nobody in range: the plain plan again
     core.coord._finish_path(Observation(0.1, (3.0, -1.0, 0.0), ()))
     assert core.executive.upcoming(7) == plain
+
+
+def test_a_robot_crossing_our_way_ahead_is_waited_for_in_place_then_we_drive_on() -> None:
+    # b (priority 1) drives west along the middle row; a (priority 0) drives north across it
+    # 0.8 m ahead. Driving on, b would meet a where the two ways cross; standing still, a
+    # passes 0.8 m in front of it (more than the safe distance). b holds, rather than a
+    # sidestep out and back, and drives on as soon as a has crossed.
+    scenario = open_floor()
+    core = AgentCore(scenario, "b", timer=lambda: 0.0)
+    here = (1.0, 0.0, 0.0)
+
+    def a_at(t: float, y: float) -> tuple[Other, dict[str, RobotState]]:
+        state = RobotState(t, 1, "a", 0.2, y, 1.57, "R11", "navigate", 0, ((t, 0.2, y),))
+        return Other("a", 0.2, y, vy=0.35), {"a": state}
+
+    a, states = a_at(0.0, -0.6)
+    out = core.step(Observation(0.0, here, (a,), states))
+    assert out.mode == "wait" and (out.vx, out.vy) == (0.0, 0.0)
+    assert any(e.kind == "mode" and e.data.get("reason") == "crossing traffic" for e in out.events)
+    assert core.coord.path is None  # no local path: nothing to come back from
+    a, states = a_at(0.1, -0.4)  # still crossing
+    assert core.step(Observation(0.1, here, (a,), states)).mode == "wait"
+    a, states = a_at(0.2, 0.5)  # crossed, still in range
+    out = core.step(Observation(0.2, here, (a,), states))
+    assert out.mode == "navigate" and out.vx < -0.3  # west at full speed (heading 0)
+    assert core.coord.path is None
+
+
+def test_a_robot_that_comes_at_us_is_not_waited_for_in_place() -> None:
+    scenario = open_floor()
+    core = AgentCore(scenario, "b", timer=lambda: 0.0)
+    state = RobotState(0.0, 1, "a", 0.2, 0.0, 0.0, "R11", "navigate", 0, ((0.0, 0.2, 0.0),))
+    a = Other("a", 0.2, 0.0, vx=0.35)  # along the row at b: standing still is no escape
+    out = core.step(Observation(0.0, (1.0, 0.0, 0.0), (a,), {"a": state}))
+    assert out.mode == "local"
+
+
+def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_way() -> None:
+    """b stands 2 cm east of the line of a person walking at it: east and west are about as
+    far out of the walk. With a robot east of b, straight east is taken and 30 degrees off
+    it is the first clear heading east; west, the shortest clear way out, is taken. (Holding
+    on to our side, a robot was boxed in by the robot beside it and caught: the crowd.)"""
+    scenario = open_floor()
+    core = AgentCore(scenario, "b")
+    person = Other("p", 0.98, 0.95, 0.0, -0.5, 0.25, is_human=True)
+    beside = Other("a", 1.6, 0.55)
+    obs = Observation(0.0, (1.0, 0.0, 0.0), (person, beside))
+    heading, _ = core.coord._evasions(obs, [person, beside])[0]
+    assert abs(heading) < 1e-6  # our side: east
+    out = core.coord._evade(obs, [person, beside])
+    assert out is not None and out.command.vx < -0.3 and abs(out.command.vy) < 1e-6  # west

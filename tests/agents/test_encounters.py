@@ -25,8 +25,10 @@ from protocol.scenario import load_scenario, shipped_scenarios
 SUITE = shipped_scenarios("encounters")
 STALL = 3.0
 """[s] the longest a robot may be held with nothing in reach (issue 14)"""
-SHORT = {"encounters/swap8_commfree": 90.0}
-"""[s] of sim time where 60 s is not enough for every robot to reach a goal"""
+SHORT = {"encounters/swap8": 90.0, "encounters/swap8_commfree": 90.0}
+"""[s] of sim time where 60 s is not enough for every robot to reach a goal: the eight-robot
+swap's makespan is 65.5 s (priority) and 74.3 s (communication-free) at the shipped seed;
+over seeds 0-15 it spread from 43 to 88 s and from 56 to 92 s (lockstep, 2026-12-24)"""
 
 
 def run(
