@@ -551,17 +551,10 @@ class Coordination:
         (priority mode: all but the cooperating lower-priority robots, which give way to
         us), driving on meaning full speed toward where the plan goes (`way`)."""
         x, y, _ = obs.pose
-        mine = self.spec.priority
         bodies = [
             CrossingBody(o.x, o.y, o.vx if o.tracked else 0.0, o.vy if o.tracked else 0.0)
             for o in active
-            if not (
-                self.priority_mode
-                and not o.is_human
-                and o.id in self.priorities
-                and self.priorities[o.id] > mine
-                and o.id in obs.neighbours
-            )
+            if not self.gives_way(o.id, obs.neighbours)
         ]
         if not bodies:
             return "go"
