@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata
 import logging
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from fleet.processes import PACKAGES_ROOT
 from protocol.errors import FleetError
 from protocol.process import watch_parent
 
@@ -85,6 +87,14 @@ def _load(command: Command):
         ) from None
 
 
+def _version() -> str:
+    """The installed distribution's version ("unknown" in a tree never installed)."""
+    try:
+        return importlib.metadata.version("ltl-fleet")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The full parser; with ``only``, configure just that subcommand (faster startup)."""
     parser = argparse.ArgumentParser(
@@ -93,6 +103,12 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
             "Plan and control a fleet of robots, each with its own LTL task, over Zenoh. "
             "Run `ltl-fleet COMMAND --help` for a command's flags."
         ),
+    )
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"ltl-fleet {_version()} (packages from {PACKAGES_ROOT})",
+        help="print the version and the directory the packages run from, and exit",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
     parser.add_argument(

@@ -24,7 +24,14 @@ from pathlib import Path
 from protocol.errors import FleetError
 from protocol.process import PARENT_ENV, die_with_parent
 
-__all__ = ["Child", "ChildError", "ChildProcesses", "free_port", "ltl_fleet_argv"]
+__all__ = [
+    "PACKAGES_ROOT",
+    "Child",
+    "ChildError",
+    "ChildProcesses",
+    "free_port",
+    "ltl_fleet_argv",
+]
 
 log = logging.getLogger(__name__)
 
@@ -53,12 +60,25 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+PACKAGES_ROOT = Path(__file__).resolve().parents[1]
+"""The directory this process imported ``fleet`` (and its sibling packages) from: a source
+tree, or ``site-packages`` for an installed copy."""
+
+
 def ltl_fleet_argv() -> list[str]:
-    """How to start ``ltl-fleet`` with this interpreter (the script next to it if any)."""
-    script = Path(sys.executable).with_name("ltl-fleet")
-    if script.is_file():
-        return [str(script)]
-    return [sys.executable, "-m", "fleet.cli"]
+    """How to start ``ltl-fleet`` running the same copy of the packages as this process:
+    this interpreter, with `PACKAGES_ROOT` first on the module path.
+
+    Not the console script next to the interpreter: that imports whichever copy pip
+    installed last, so in a source tree over a non-editable install (what the README's test
+    command leaves) a launcher, a benchmark or a test started there drove a stale copy of
+    the agents (a benchmark's distributed runs measured the previous commit's code while
+    its lockstep runs measured the tree's)."""
+    boot = (
+        f"import sys; sys.path.insert(0, {str(PACKAGES_ROOT)!r}); "
+        "from fleet.cli import main; sys.exit(main())"
+    )
+    return [sys.executable, "-c", boot]
 
 
 @dataclass

@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 ltl_fleet_command = ltl_fleet_argv
-"""How to run the `ltl-fleet` console script of the interpreter running the tests."""
+"""How to start `ltl-fleet` on the packages the tests import (`fleet.processes.ltl_fleet_argv`)."""
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, interval: float = 0.02) -> bool:

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 import subprocess
+from pathlib import Path
 
 import pytest
 
+import fleet
 from fleet.cli import COMMANDS, main
+from fleet.processes import PACKAGES_ROOT
 from fleet.validate_command import describe
 from protocol.scenario import load_scenario, shipped_scenarios
 from tests.harness import ltl_fleet_command
@@ -29,6 +32,19 @@ def test_every_subcommand_has_help() -> None:
         with pytest.raises(SystemExit) as exit_:
             main([command.name, "--help"])
         assert exit_.value.code == 0
+
+
+def test_a_started_ltl_fleet_runs_the_same_packages_as_its_starter(tmp_path) -> None:
+    """`ltl_fleet_argv` (what launchers, benchmarks and tests start) runs the copy of the
+    packages this process imported, from any working directory: not the console script,
+    which runs whatever copy pip installed last (a stale copy under a source tree)."""
+    done = subprocess.run(
+        [*ltl_fleet_command(), "--version"], capture_output=True, text=True, timeout=60,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith(f"(packages from {PACKAGES_ROOT})"), done.stdout
+    assert Path(fleet.__file__).resolve().parent.parent == PACKAGES_ROOT
 
 
 def test_pending_commands_say_which_issue_brings_them(capsys) -> None:
