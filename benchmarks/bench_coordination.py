@@ -30,8 +30,11 @@ streams, the slip) is one trajectory: the communication-free crossing served 10 
 its 28 goal entries over seeds 0-3.
 ``--seeds N`` runs the lockstep and alone runs at the scenario's seed and the N - 1 after
 it and reports the mean efficiency beside the shipped seed's; ``--runs N`` makes N
-distributed runs, and the distributed/lockstep ratio is then of the two means (each
-distributed run is another trajectory: the processes' timing differs from run to run).
+distributed runs, the k-th at the k-th of those seeds (round robin), and the
+distributed/lockstep ratio is of the distributed runs' mean efficiency over the lockstep
+runs' at the same seeds (each distributed run is another trajectory still: the processes'
+timing differs from run to run). The distributed runs start the packages this script
+imported, as the lockstep runs use (`fleet.processes.ltl_fleet_argv`).
 
 The last line is one JSON object with every figure. Needs the ``bench`` extra
 (``pip install '.[bench]'``: pyrvo, cbs-mapf).
@@ -92,11 +95,14 @@ def alone(scenario: Scenario, robot: str) -> Scenario:
     return replace(scenario, robots=tuple(r for r in scenario.robots if r.id == robot), humans=())
 
 
-def distributed(name: str, seconds: float) -> dict:
+def distributed(name: str, seconds: float, seed: int) -> dict:
+    """The summary of ``ltl-fleet run`` of ``name`` at ``seed``, in real time ({} if the run
+    wrote none). It runs the packages this process imported (`ltl_fleet_argv`), the same
+    code as the lockstep runs."""
     with tempfile.TemporaryDirectory(prefix="bench-coord-") as tmp:
         cmd = [
             *ltl_fleet_argv(), "run", name, "--speed", "1", "--duration", str(seconds),
-            "--out", tmp, "--quiet",
+            "--seed", str(seed), "--out", tmp, "--quiet",
         ]  # fmt: skip
         subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 4 + 120)
         path = Path(tmp) / "summary.json"
@@ -251,20 +257,27 @@ def main() -> None:
         fig = {"seconds": seconds, "lockstep": row(summary) | {"wall_s": round(wall, 1)}}
         fig["alone_goal_entries"] = alone_entries
         fig["efficiency_lockstep"] = efficiency(summary, alone_entries)
-        per_seed = [fig["efficiency_lockstep"]]
-        for k in range(1, args.seeds):
-            other = reseeded(scenario, scenario.sim.seed + k)
-            per_seed.append(
-                efficiency(lockstep(other, seconds)[0], alone_goal_entries(other, seconds))
-            )
+        seeds = [scenario.sim.seed + k for k in range(args.seeds)]
+        per_seed, alone_at = [fig["efficiency_lockstep"]], {seeds[0]: alone_entries}
+        for seed in seeds[1:]:
+            other = reseeded(scenario, seed)
+            alone_at[seed] = alone_goal_entries(other, seconds)
+            per_seed.append(efficiency(lockstep(other, seconds)[0], alone_at[seed]))
         fig["efficiency_lockstep_seeds"] = per_seed
         fig["efficiency_lockstep_mean"] = mean(per_seed)
         if not args.no_distributed:
-            runs = [distributed(name, seconds) for _ in range(args.runs)]
+            # Run k at the k-th lockstep seed (round robin): the ratio compares the same
+            # seeds, so it measures what running as processes in real time changes.
+            at = [k % args.seeds for k in range(args.runs)]
+            runs = [distributed(name, seconds, seeds[k]) for k in at]
+            fig["distributed_seeds"] = [seeds[k] for k in at]
             fig["distributed"] = [row(d) for d in runs]
-            fig["efficiency_distributed_runs"] = [efficiency(d, alone_entries) for d in runs]
+            fig["efficiency_distributed_runs"] = [
+                efficiency(d, alone_at[seeds[k]]) for d, k in zip(runs, at, strict=True)
+            ]
             fig["efficiency_distributed"] = mean(fig["efficiency_distributed_runs"])
-            e_l, e_d = fig["efficiency_lockstep_mean"], fig["efficiency_distributed"]
+            e_l, e_d = mean([per_seed[k] for k in at]), fig["efficiency_distributed"]
+            fig["efficiency_lockstep_at_distributed_seeds"] = e_l
             fig["distributed_over_lockstep"] = round(e_d / e_l, 3) if e_l and e_d else None
         stem = name.split("/")[-1]
         if any(stem.startswith(s) for s in MAKESPAN_SUITES):
