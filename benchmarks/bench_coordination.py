@@ -1,7 +1,7 @@
 """Coordination benchmark: the encounter suite, safe and live (issue 14).
 
     python benchmarks/bench_coordination.py [--quick] [--scenarios NAME,...] [--no-distributed]
-                                            [--seeds N] [--runs N]
+                                            [--seeds N] [--runs N] [--keep DIR]
 
 For every scenario of ``scenarios/encounters/`` (or those named):
 
@@ -95,17 +95,19 @@ def alone(scenario: Scenario, robot: str) -> Scenario:
     return replace(scenario, robots=tuple(r for r in scenario.robots if r.id == robot), humans=())
 
 
-def distributed(name: str, seconds: float, seed: int) -> dict:
+def distributed(name: str, seconds: float, seed: int, keep: Path | None = None) -> dict:
     """The summary of ``ltl-fleet run`` of ``name`` at ``seed``, in real time ({} if the run
     wrote none). It runs the packages this process imported (`ltl_fleet_argv`), the same
-    code as the lockstep runs."""
+    code as the lockstep runs. ``keep``: the run's directory (recording, logs, summary),
+    kept; else a temporary one."""
     with tempfile.TemporaryDirectory(prefix="bench-coord-") as tmp:
+        out = Path(tmp) if keep is None else keep
         cmd = [
             *ltl_fleet_argv(), "run", name, "--speed", "1", "--duration", str(seconds),
-            "--seed", str(seed), "--out", tmp, "--quiet",
+            "--seed", str(seed), "--out", str(out), "--quiet",
         ]  # fmt: skip
         subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 4 + 120)
-        path = Path(tmp) / "summary.json"
+        path = out / "summary.json"
         return json.loads(path.read_text()) if path.is_file() else {}
 
 
@@ -244,6 +246,12 @@ def main() -> None:
     ap.add_argument("--no-distributed", action="store_true", help="lockstep and alone only")
     ap.add_argument("--seeds", type=int, default=1, help="lockstep seeds from the shipped one")
     ap.add_argument("--runs", type=int, default=1, help="distributed runs of each scenario")
+    ap.add_argument(
+        "--keep",
+        type=Path,
+        default=None,
+        help="keep each distributed run's directory (run.mcap, logs) under this one",
+    )
     args = ap.parse_args()
     names = args.scenarios.split(",") if args.scenarios else list(shipped_scenarios("encounters"))
     figures: dict[str, dict] = {}
@@ -265,11 +273,18 @@ def main() -> None:
             per_seed.append(efficiency(lockstep(other, seconds)[0], alone_at[seed]))
         fig["efficiency_lockstep_seeds"] = per_seed
         fig["efficiency_lockstep_mean"] = mean(per_seed)
+        stem = name.split("/")[-1]
         if not args.no_distributed:
             # Run k at the k-th lockstep seed (round robin): the ratio compares the same
             # seeds, so it measures what running as processes in real time changes.
             at = [k % args.seeds for k in range(args.runs)]
-            runs = [distributed(name, seconds, seeds[k]) for k in at]
+            runs = [
+                distributed(
+                    name, seconds, seeds[k],
+                    None if args.keep is None else args.keep / f"{stem}-seed{seeds[k]}-run{i}",
+                )
+                for i, k in enumerate(at)
+            ]  # fmt: skip
             fig["distributed_seeds"] = [seeds[k] for k in at]
             fig["distributed"] = [row(d) for d in runs]
             fig["efficiency_distributed_runs"] = [
@@ -279,7 +294,6 @@ def main() -> None:
             e_l, e_d = mean([per_seed[k] for k in at]), fig["efficiency_distributed"]
             fig["efficiency_lockstep_at_distributed_seeds"] = e_l
             fig["distributed_over_lockstep"] = round(e_d / e_l, 3) if e_l and e_d else None
-        stem = name.split("/")[-1]
         if any(stem.startswith(s) for s in MAKESPAN_SUITES):
             n = len(scenario.robots)
             fig["makespan_s"] = round(max(reached.values()), 1) if len(reached) == n else None
