@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.metadata
 import logging
 import sys
 from collections.abc import Sequence
@@ -87,12 +86,22 @@ def _load(command: Command):
         ) from None
 
 
-def _version() -> str:
-    """The installed distribution's version ("unknown" in a tree never installed)."""
-    try:
-        return importlib.metadata.version("ltl-fleet")
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown"
+class _Version(argparse.Action):
+    """``--version``: looked up only when asked (reading the installed distributions'
+    metadata costs about 0.1 s, which every command would pay at parser build time)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        import importlib.metadata
+
+        try:
+            version = importlib.metadata.version("ltl-fleet")
+        except importlib.metadata.PackageNotFoundError:  # a tree never installed
+            version = "unknown"
+        print(f"ltl-fleet {version} (packages from {PACKAGES_ROOT})")
+        parser.exit()
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -106,8 +115,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--version",
-        action="version",
-        version=f"ltl-fleet {_version()} (packages from {PACKAGES_ROOT})",
+        action=_Version,
         help="print the version and the directory the packages run from, and exit",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
