@@ -87,8 +87,8 @@ def _load(command: Command):
 
 
 class _Version(argparse.Action):
-    """``--version``: looked up only when asked (reading the installed distributions'
-    metadata costs about 0.1 s, which every command would pay at parser build time)."""
+    """``--version``: looked up only when asked (importing `importlib.metadata` alone took
+    44 ms, which every command would pay at parser build time)."""
 
     def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)

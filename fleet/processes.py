@@ -72,7 +72,7 @@ def ltl_fleet_argv() -> list[str]:
     Not the console script next to the interpreter: that imports whichever copy pip
     installed last, so in a source tree over a non-editable install (what the README's test
     command leaves) a launcher, a benchmark or a test started there drove a stale copy of
-    the agents (a benchmark's distributed runs measured the previous commit's code while
+    the agents (a benchmark's distributed runs measured an earlier commit's agents while
     its lockstep runs measured the tree's)."""
     boot = (
         f"import sys; sys.path.insert(0, {str(PACKAGES_ROOT)!r}); "
