@@ -2,6 +2,7 @@
 
     python benchmarks/bench_coordination.py [--quick] [--scenarios NAME,...] [--no-distributed]
                                             [--seeds N] [--runs N] [--keep DIR]
+                                            [--jitter N]
 
 For every scenario of ``scenarios/encounters/`` (or those named):
 
@@ -34,7 +35,11 @@ distributed runs, the k-th at the k-th of those seeds (round robin), and the
 distributed/lockstep ratio is of the distributed runs' mean efficiency over the lockstep
 runs' at the same seeds (each distributed run is another trajectory still: the processes'
 timing differs from run to run). The distributed runs start the packages this script
-imported, as the lockstep runs use (`fleet.processes.ltl_fleet_argv`).
+imported, as the lockstep runs use (`fleet.processes.ltl_fleet_argv`). ``--jitter N``
+adds N lockstep runs with the distributed timing (`fleet.lockstep.Jitter`: each agent its
+own tick phase, commands in effect a little after the tick), the k-th at the k-th seed
+(round robin) with jitter seed k: reproducible runs of the states only distributed runs
+otherwise reach (collisions, least distances, efficiency and its ratio to lockstep).
 
 The last line is one JSON object with every figure. Needs the ``bench`` extra
 (``pip install '.[bench]'``: pyrvo, cbs-mapf).
@@ -55,7 +60,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fleet.lockstep import LockstepRun  # noqa: E402
+from fleet.lockstep import Jitter, LockstepRun  # noqa: E402
 from fleet.metrics import RunMetrics  # noqa: E402
 from fleet.processes import ltl_fleet_argv  # noqa: E402
 from fleet.report import task_monitor_factory  # noqa: E402
@@ -67,9 +72,11 @@ MAKESPAN_SUITES = ("swap", "crossing")
 """scenario names whose robots have one goal each to reach first: ORCA and MAPF compare"""
 
 
-def lockstep(scenario: Scenario, seconds: float) -> tuple[dict, dict[str, float]]:
+def lockstep(
+    scenario: Scenario, seconds: float, jitter: Jitter | None = None
+) -> tuple[dict, dict[str, float]]:
     """The run's summary and, per robot, when it first entered its first goal [s]."""
-    run = LockstepRun(scenario)
+    run = LockstepRun(scenario, jitter=jitter)
     metrics = RunMetrics(scenario, task_monitor_factory())
     firsts = {r.id: task_goals(r.task, scenario.workspace.regions)[0] for r in scenario.robots}
     reached: dict[str, float] = {}
@@ -247,6 +254,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1, help="lockstep seeds from the shipped one")
     ap.add_argument("--runs", type=int, default=1, help="distributed runs of each scenario")
     ap.add_argument(
+        "--jitter", type=int, default=0, help="lockstep runs with the distributed timing"
+    )
+    ap.add_argument(
         "--keep",
         type=Path,
         default=None,
@@ -274,6 +284,21 @@ def main() -> None:
         fig["efficiency_lockstep_seeds"] = per_seed
         fig["efficiency_lockstep_mean"] = mean(per_seed)
         stem = name.split("/")[-1]
+        if args.jitter:
+            at = [k % args.seeds for k in range(args.jitter)]
+            jittered = [
+                lockstep(reseeded(scenario, seeds[k]), seconds, Jitter(i))[0]
+                for i, k in enumerate(at)
+            ]
+            fig["jittered_seeds"] = [seeds[k] for k in at]
+            fig["jittered"] = [row(j) for j in jittered]
+            fig["efficiency_jittered_runs"] = [
+                efficiency(j, alone_at[seeds[k]]) for j, k in zip(jittered, at, strict=True)
+            ]
+            fig["efficiency_jittered"] = mean(fig["efficiency_jittered_runs"])
+            e_l = mean([per_seed[k] for k in at])
+            e_j = fig["efficiency_jittered"]
+            fig["jittered_over_lockstep"] = round(e_j / e_l, 3) if e_l and e_j else None
         if not args.no_distributed:
             # Run k at the k-th lockstep seed (round robin): the ratio compares the same
             # seeds, so it measures what running as processes in real time changes.
@@ -309,6 +334,12 @@ def main() -> None:
             f"/{[d['collisions'] for d in fig.get('distributed', [])]} stall "
             f"{lk['longest_stall_s']} s"
         )
+        if args.jitter:
+            hits = [j["collisions"] for j in fig["jittered"]]
+            line += (
+                f" | jittered eff {fig['efficiency_jittered']} (ratio "
+                f"{fig['jittered_over_lockstep']}) coll {hits}"
+            )
         if "orca" in fig:
             line += (
                 f" | makespan ours {fig['makespan_s']} s, ORCA {fig['orca']['makespan_s']} s "

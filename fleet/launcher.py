@@ -81,6 +81,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--lockstep", action="store_true", help="run the world and every agent in this process"
     )
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's sim.seed")
+    parser.add_argument(
+        "--jitter",
+        metavar="SEED",
+        type=int,
+        default=None,
+        help="with --lockstep: the distributed timing, reproducibly (each agent its own tick "
+        "phase, drawn from SEED; commands in effect fleet.lockstep.COMMAND_DELAY after it)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument(
         "--view",
@@ -316,6 +324,8 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(scenario_path)
     if not args.speed > 0:
         raise RunError(f"--speed must be positive, got {args.speed}")
+    if args.jitter is not None and not args.lockstep:
+        raise RunError("--jitter is a timing of the lockstep run: give --lockstep with it")
     if args.view is not None:
         from viewer.node import parse_address
 
@@ -325,10 +335,11 @@ def main(args: argparse.Namespace) -> int:
     if args.lockstep:
         if args.view is not None:
             raise RunError("--view needs the distributed run (a bus to watch), not --lockstep")
-        from fleet.lockstep import run_lockstep
+        from fleet.lockstep import Jitter, run_lockstep
 
+        jitter = None if args.jitter is None else Jitter(args.jitter)
         summary = run_lockstep(
-            scenario, scenario_path, out, args.duration, args.seed, quiet=args.quiet
+            scenario, scenario_path, out, args.duration, args.seed, args.quiet, jitter
         )
         return _finish(summary, out)
     return run_distributed(args, scenario, scenario_path, out)

@@ -15,12 +15,21 @@ Simplifications against the distributed runner, all in the direction of determin
 commands take effect at the next world step (no transport delay) and agents tick in robot
 order at the same instant. Since every agent takes every mocap frame at the same instants,
 one `agents.observer.MocapIntake` tracks the bodies for all of them.
+
+``--jitter SEED`` (`Jitter`) gives the run the distributed runner's timing, reproducibly:
+each agent ticks at its own phase within the control period (drawn from the seed, as
+independent processes do) and its command takes effect `COMMAND_DELAY` after its tick. The
+distributed runs reach states that the plain lockstep runs of the same scenario and seed do
+not (issue 14: a collision in a distributed crowd run, none in 40 lockstep seeds); a
+jittered run reaches such states and can be replayed.
 """
 
 from __future__ import annotations
 
 import logging
+import random
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from agents.core import AgentCore
@@ -40,18 +49,34 @@ from sim.world import World
 
 log = logging.getLogger("ltl-fleet.lockstep")
 
-__all__ = ["TELEOP_RATE", "LockstepRun", "run_lockstep"]
+__all__ = ["COMMAND_DELAY", "TELEOP_RATE", "Jitter", "LockstepRun", "run_lockstep"]
 
 TELEOP_RATE = 50.0
 """[Hz] scripted operators publish at the joystick node's rate."""
+COMMAND_DELAY = 0.02
+"""[s] from a jittered agent's tick to its command taking effect: two world steps at the
+default 100 Hz, for the tick's computation and the command's way to the simulator (a
+chosen figure, not a measured one)."""
 _FLAT = (Pose, MocapFrame)
 """Message types whose decoding of their own encoding is an equal message."""
+
+
+@dataclass(frozen=True, slots=True)
+class Jitter:
+    """A jittered lockstep run's timing (module docstring): ``seed`` draws each agent's
+    phase, a whole number of world steps within the control period; ``delay`` [s] from a
+    tick to its command taking effect, rounded to world steps."""
+
+    seed: int
+    delay: float = COMMAND_DELAY
 
 
 class LockstepRun:
     """One deterministic in-process run (see the module docstring)."""
 
-    def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, seed: int | None = None, jitter: Jitter | None = None
+    ) -> None:
         self.scenario = scenario
         self.world = World.from_scenario(scenario, seed=seed)
         # No timer: re-planning latencies are machine measurements, and a lockstep run must
@@ -91,6 +116,15 @@ class LockstepRun:
             for op in scenario.teleop
         ]
         self._step = 0
+        # Each agent's phase [world steps] and its commands not yet in effect, (step, robot,
+        # command); without jitter every phase is 0 and a command takes effect at once.
+        self.phase = dict.fromkeys(self.cores, 0)
+        self.delay_steps = 0
+        self._pending: list[tuple[int, str, tuple[float, float, float]]] = []
+        if jitter is not None:
+            draw = random.Random(jitter.seed)
+            self.phase = {rid: draw.randrange(self.ticks_per_control) for rid in self.cores}
+            self.delay_steps = max(0, round(jitter.delay / self.sim_dt))
 
     def _deliver(self, key: str, message: Message, sink) -> None:
         """What the bus would do: hand the message to its subscribers and the recorder."""
@@ -126,19 +160,25 @@ class LockstepRun:
                 if msg is not None:
                     self.inputs[robot].on_teleop(msg)
                     sink(keys.teleop(self.ns, robot), msg)
-        if self._step % self.ticks_per_control == 0:
-            now = world.t
-            for rid, core in self.cores.items():
-                obs = self.inputs[rid].build(now)
-                self._team_tick(rid, core, now, obs, sink)
-                out = core.step(obs)
-                self.seq[rid] += 1
-                plan = core.plan_summary() if out.plan_changed else None
-                for key, msg in tick_messages(
-                    self.scenario, rid, core.spec.priority, now, self.seq[rid], out, obs.pose, plan
-                ):
-                    self._deliver(key, msg, sink)
-                world.set_command(rid, out.vx, out.vy, out.w, now)
+        now = world.t
+        for rid, core in self.cores.items():
+            if (self._step - self.phase[rid]) % self.ticks_per_control:
+                continue
+            obs = self.inputs[rid].build(now)
+            self._team_tick(rid, core, now, obs, sink)
+            out = core.step(obs)
+            self.seq[rid] += 1
+            plan = core.plan_summary() if out.plan_changed else None
+            for key, msg in tick_messages(
+                self.scenario, rid, core.spec.priority, now, self.seq[rid], out, obs.pose, plan
+            ):
+                self._deliver(key, msg, sink)
+            self._pending.append((self._step + self.delay_steps, rid, (out.vx, out.vy, out.w)))
+        if self._pending:  # in tick order: a robot's later command overrides its earlier one
+            due = [p for p in self._pending if p[0] <= self._step]
+            self._pending = [p for p in self._pending if p[0] > self._step]
+            for _, rid, (vx, vy, w) in due:
+                world.set_command(rid, vx, vy, w, now)
         for c in world.step(self.sim_dt):
             for me, other in ((c.a, c.b), (c.b, c.a)):
                 if world.has_robot(me):
@@ -169,10 +209,11 @@ def run_lockstep(
     duration: float | None = None,
     seed: int | None = None,
     quiet: bool = False,
+    jitter: Jitter | None = None,
 ) -> dict:
     """Run, record into ``out/run.mcap`` and return the summary."""
     duration = scenario.duration if duration is None else duration
-    run = LockstepRun(scenario, seed)
+    run = LockstepRun(scenario, seed, jitter)
     # The figures of summary.json, fed live as `summarize` would feed them from the
     # recording: the same samples in the same order, decoded from the same bytes, at their
     # log times (`tests/fleet/test_lockstep.py` checks the two summaries are equal).
@@ -186,6 +227,7 @@ def run_lockstep(
             "namespace": scenario.namespace,
             "clock": "sim",
             "runner": "lockstep",
+            **({} if jitter is None else {"jitter": f"{jitter.seed}, {jitter.delay:g} s"}),
         },
     )
 

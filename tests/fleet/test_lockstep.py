@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 
 from fleet.cli import main
-from fleet.lockstep import run_lockstep
+from fleet.lockstep import COMMAND_DELAY, Jitter, LockstepRun, run_lockstep
 from fleet.recording import read_recording
 from fleet.report import summarize
+from protocol.messages import Twist
 from protocol.scenario import load_scenario, resolve_scenario_path
 
 
@@ -96,3 +97,64 @@ def test_the_summary_is_the_one_the_recording_gives(
     robots = live["robots"].values()  # the run did what is compared
     assert all(sum(r["visits"].values()) > 0 and r["least_distance"] for r in robots)
     assert live.get("team", {"allocation": True})["allocation"]
+
+
+def test_a_jittered_run_is_reproducible_and_not_the_plain_one(tmp_path: Path) -> None:
+    """``--jitter SEED`` gives the run the distributed timing, and the same SEED the same
+    run: the recording names its jitter."""
+    a = run(tmp_path, "ja", "--jitter", "3")
+    b = run(tmp_path, "jb", "--jitter", "3")
+    assert a == b
+    ra = read_recording(tmp_path / "ja" / "run.mcap")
+    rb = read_recording(tmp_path / "jb" / "run.mcap")
+    poses = lambda r: [s.payload for s in r.samples if s.key.startswith("fleet/mocap/")]  # noqa: E731
+    assert poses(ra) == poses(rb)
+    assert ra.info["jitter"] == "3, 0.02 s"
+    run(tmp_path, "plain")
+    plain = read_recording(tmp_path / "plain" / "run.mcap")
+    assert "jitter" not in plain.info
+    assert poses(plain) != poses(ra)
+
+
+def test_a_jittered_agent_ticks_at_its_phase_and_is_obeyed_after_the_delay() -> None:
+    """Each agent ticks every control period at its own phase (whole world steps), and the
+    world takes its command `COMMAND_DELAY` after the tick, not at once."""
+    scenario = load_scenario("exp1_commfree_human")
+    run_ = LockstepRun(scenario, jitter=Jitter(5))
+    assert len(set(run_.phase.values())) > 1  # not one instant for all
+    assert all(0 <= p < run_.ticks_per_control for p in run_.phase.values())
+    assert run_.delay_steps == round(COMMAND_DELAY * scenario.sim.rate) == 2
+    ticks: dict[str, list[int]] = {}
+    commands: dict[str, list[tuple[int, float]]] = {}
+
+    def sink(key: str, message) -> None:
+        if isinstance(message, Twist):
+            ticks.setdefault(message.robot, []).append(run_._step)
+            commands.setdefault(message.robot, []).append((run_._step, message.vx))
+
+    index = {rid: i for i, rid in enumerate(run_.world.robot_ids)}
+    applied: dict[str, list[float]] = {rid: [] for rid in run_.cores}
+    for _ in range(3 * run_.ticks_per_control):
+        run_.step(sink)
+        for rid, i in index.items():
+            applied[rid].append(float(run_.world.commands[i, 0]))
+    changed = 0
+    for rid, steps in ticks.items():
+        period = run_.ticks_per_control
+        assert steps == list(range(run_.phase[rid], 3 * period, period))
+        before = 0.0  # the world's command before the robot's first
+        for step, vx in commands[rid]:
+            due = step + run_.delay_steps
+            if due < len(applied[rid]):
+                assert applied[rid][due - 1] == pytest.approx(before)  # not yet
+                assert applied[rid][due] == pytest.approx(vx)  # from the due step on
+            changed += vx != pytest.approx(before)
+            before = vx
+    assert changed  # some command changed what the world did: the checks above bite
+
+
+def test_jitter_is_for_the_lockstep_run(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "exp1_commfree_human", "--jitter", "1"]) != 0
+    assert "--jitter is a timing of the lockstep run: give --lockstep with it" in (
+        capsys.readouterr().err
+    )
