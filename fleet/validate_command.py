@@ -2,13 +2,16 @@
 
 Beyond the schema (`protocol.scenario`), it parses every robot's LTL task against the
 scenario's propositions and every scripted operator's teleop file, so a typo in a formula or
-a script line is reported before anything runs, naming the field or the file and line."""
+a script line is reported before anything runs, naming the field or the file and line. It
+warns (standard error; the exit status stays 0) of every robot a person who does not stop
+for robots can walk into whatever the robot does (`protocol.outpacing`)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +20,7 @@ from agents.planning.ltl import parse_task
 from agents.planning.planner import task_propositions
 from agents.planning.team.team_planner import team_task
 from hil.script import load_script
+from protocol.outpacing import outpaced
 from protocol.scenario import HumanSpec, Scenario, ScenarioError, load_scenario
 
 
@@ -126,6 +130,8 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(scenario_to_dict(scenario), indent=2))
     else:
         print(describe(scenario))
+    for pair in outpaced(scenario):
+        print(f"warning: {scenario.source}: {pair.message()}", file=sys.stderr)
     return 0
 
 

@@ -103,3 +103,13 @@ def test_every_shipped_scenario_is_described(name: str) -> None:
     """`ltl-fleet validate` prints every shipped scenario (each kind of person too)."""
     text = describe(load_scenario(name))
     assert text.count("\n  human ") == len(load_scenario(name).humans)
+
+
+def test_validate_warns_of_robots_people_can_walk_into() -> None:
+    result = run("validate", "encounters/crowd_commfree")
+    assert result.returncode == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 8  # four robots, two people
+    assert "encounters/crowd_commfree: robot r0 cannot step out of the way of p0" in warnings[0]
+    quiet = run("validate", "exp1_local")  # nobody walks
+    assert "warning" not in quiet.stderr
