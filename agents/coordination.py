@@ -230,7 +230,8 @@ class Coordination:
         self._yield_from = (0.0, 0.0, 1.0, 0.0, 0.0)
         self._blocker_still: tuple[float, float, float] | None = None
         self._aside: set[str] = set()
-        """people standing in held regions, no conflict (`_stands_aside`)"""
+        """people standing in held regions, or judged in wanted ones: no conflict
+        (`_stands_aside`)"""
         self._blocker_seen = 0.0
         """[s] when the blocker of the current yield was last sensed"""
         self._gives_way: dict[str, float] = {}
@@ -406,12 +407,19 @@ class Coordination:
         return self._replan(obs, active, bodies)
 
     def _stands_aside(self, o: Other) -> bool:
-        """Whether ``o``, a person, stands (`STAND_SPEED`) in a region held (`Occupancy`).
-        Robots are not set aside: a robot's broadcast is waited for (5.1) wherever it is."""
+        """Whether ``o``, a person, stands (`STAND_SPEED`) in a region held (`Occupancy`), or
+        in one the plan needs next while the occupancy judges whether they hold it (for
+        `STAND_TIME`). A local path around a person standing in our goal, at first sight,
+        only backed the robot off, to come back and find the goal held (the walker, the
+        standing goal). The safety filter keeps the distance meanwhile, and a person who
+        walks on is a conflict from then (``stirred``). Robots are not set aside: a robot's
+        broadcast is waited for (5.1) wherever it is."""
         if not o.is_human or (o.tracked and math.hypot(o.vx, o.vy) > STAND_SPEED):
             return False
         region = self.ws.region_at(o.x, o.y)
-        return region is not None and region in self.occupancy.blocked
+        return region is not None and (
+            region in self.occupancy.blocked or self.occupancy.judging.get(o.id) == region
+        )
 
     def way(self, x: float, y: float) -> float:
         """[rad] the heading (world frame) from ``(x, y)`` [m] to where the plan goes: the

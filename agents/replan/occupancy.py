@@ -94,6 +94,9 @@ class Occupancy:
         """region -> when it was last seen held [s]"""
         self._standing: dict[str, tuple[str, float, float]] = {}
         """body -> (region it stands in, since [s], last seen [s])"""
+        self.judging: dict[str, str] = {}
+        """body -> the wanted region it stands in (seen, or out of sight for up to `MEMORY`),
+        not held yet: whether it holds the region is being judged"""
 
     def update(
         self,
@@ -138,11 +141,15 @@ class Occupancy:
                 del self.blocked[region]
                 unblock.append(region)
         block, holders = [], []
-        for region in dict.fromkeys(wanted):
-            if region == own or region in self.blocked:
-                continue
-            if region in held:
+        wanted = [r for r in dict.fromkeys(wanted) if r != own]
+        for region in wanted:
+            if region in held and region not in self.blocked:
                 self.blocked[region] = t
                 block.append(region)
                 holders.append(held[region])
+        self.judging = {
+            body: region
+            for body, (region, _, _) in standing.items()
+            if region in wanted and region not in self.blocked
+        }
         return OccupancyUpdate(tuple(block), tuple(holders), tuple(unblock))

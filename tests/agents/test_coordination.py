@@ -7,6 +7,7 @@ import dataclasses
 import pytest
 
 from agents.core import AgentCore, Observation, Other
+from agents.replan.occupancy import STAND_TIME
 from fleet.lockstep import LockstepRun
 from protocol.messages import Event, Pose, RobotState
 from protocol.scenario import load_scenario, parse_scenario
@@ -197,6 +198,27 @@ def test_after_a_local_path_the_replan_keeps_out_of_the_way_of_the_robot_in_rang
     # nobody in range: the plain plan again
     core.coord._finish_path(Observation(0.1, (3.0, -1.0, 0.0), ()))
     assert core.executive.upcoming(7) == plain
+
+
+def test_a_person_standing_in_our_next_region_is_judged_then_planned_around() -> None:
+    """A person stands in R11, the next region of b's route: for `STAND_TIME` the occupancy
+    judges whether they hold it, meanwhile no local path (one would only back b off to
+    come back and find the region held); then b re-plans around the held region."""
+    scenario = open_floor()
+    core = AgentCore(scenario, "b", timer=lambda: 0.0)
+    here = (1.0, 0.0, 0.0)
+    person = Other("p", 0.15, 0.0, radius=0.25, is_human=True)  # 0.85 m ahead, in range
+    t, events = 0.0, []
+    while t < STAND_TIME - 1e-9:
+        out = core.step(Observation(t, here, (person,)))
+        assert out.mode == "navigate" and core.coord.path is None, (t, out.mode)
+        events += out.events
+        t += 0.1
+    assert not any(e.kind == "replan" for e in events)
+    out = core.step(Observation(t + 0.1, here, (person,)))
+    assert any(e.kind == "task" and e.data.get("held") == "R11" for e in out.events)
+    assert any(e.kind == "replan" and e.data["reason"] == "occupancy" for e in out.events)
+    assert "R11" not in core.executive.upcoming(3)
 
 
 def test_a_robot_crossing_our_way_ahead_is_waited_for_in_place_then_we_drive_on() -> None:

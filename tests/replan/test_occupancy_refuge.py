@@ -39,6 +39,30 @@ def test_a_body_standing_in_a_wanted_region_blocks_it_until_seen_free() -> None:
     assert up.unblock == ("R16",) and not occ.blocked
 
 
+def test_a_body_standing_in_a_wanted_region_is_judged_until_it_holds_it() -> None:
+    ws = load_scenario("exp1_local").workspace
+    occ = Occupancy(ws, view=1.05)
+    person = Body("p", 1.0, 0.0)  # R16, wanted
+    aside = Body("q", 0.0, 1.0)  # R21, not wanted
+    own = Body("o", 0.1, 0.0)  # R15, the robot's own
+    walker = Body("w", 1.0, 0.1, vx=0.5)
+    occ.update(0.0, (0.0, 0.0), [person, aside, own, walker], ["R15", "R16"])
+    assert occ.judging == {"p": "R16"}
+    occ.update(STAND_TIME / 2, (0.0, 0.0), [person, aside, own, walker], ["R15", "R16"])
+    assert occ.judging == {"p": "R16"}
+    up = occ.update(STAND_TIME, (0.0, 0.0), [person, aside, own, walker], ["R15", "R16"])
+    assert up.block == ("R16",) and occ.judging == {}  # judged: held
+    occ = Occupancy(ws, view=1.05)
+    occ.update(0.0, (0.0, 0.0), [person], ["R16"])
+    occ.update(0.1, (0.0, 0.0), [Body("p", 1.0, 0.0, vx=0.3)], ["R16"])
+    assert occ.judging == {}  # walks on
+    occ.update(0.2, (0.0, 0.0), [person], ["R16"])
+    occ.update(0.3, (0.0, 0.0), [], ["R16"])
+    assert occ.judging == {"p": "R16"}  # out of sight: remembered standing there
+    occ.update(0.4, (0.0, 0.0), [], ["R17"])
+    assert occ.judging == {}  # no longer wanted
+
+
 def test_an_unseen_hold_is_lifted_after_recheck() -> None:
     ws = load_scenario("exp1_local").workspace
     occ = Occupancy(ws, view=1.05)
