@@ -408,11 +408,11 @@ class Coordination:
 
     def _stands_aside(self, o: Other) -> bool:
         """Whether ``o``, a person, stands (`STAND_SPEED`) in a region held (`Occupancy`), or
-        in one the plan needs next while the occupancy judges whether they hold it (for
-        `STAND_TIME`). A local path around a person standing in our goal, at first sight,
-        only backed the robot off, to come back and find the goal held (the walker, the
-        standing goal). The safety filter keeps the distance meanwhile, and a person who
-        walks on is a conflict from then (``stirred``). Robots are not set aside: a robot's
+        in one the plan needs next while the occupancy judges whether they hold it (standing
+        there for `STAND_TIME`). A local path around a person standing in our goal, at first
+        sight, only backed the robot off, to come back and find the goal held (the walker,
+        distributed). The safety filter keeps the distance meanwhile, and a person who walks
+        on is a conflict from then (``stirred``). Robots are not set aside: a robot's
         broadcast is waited for (5.1) wherever it is."""
         if not o.is_human or (o.tracked and math.hypot(o.vx, o.vy) > STAND_SPEED):
             return False

@@ -83,9 +83,8 @@ def test_safe_and_live(name: str) -> None:
 
 
 def test_a_person_standing_in_a_goal_is_served_around() -> None:
-    """The person stands in R20 from 8 s to 38 s: meanwhile the robot blocks it, serves the
-    other goals (R23 and R8 both visited before 38 s, at least one of them while R20 is
-    held), and enters R20 again after the person has left."""
+    """The person stands in R20 from 8 s to 38 s: meanwhile the robot blocks it, visits R23
+    and R8, and enters R20 again after the person has left."""
     summary, events = run("encounters/standing_goal", 60.0)
     held = [e for _, e in events if e.kind == "task" and e.data.get("held") == "R20"]
     assert held and held[0].data["action"] == "around" and held[0].data["by"] == "person"
@@ -93,8 +92,7 @@ def test_a_person_standing_in_a_goal_is_served_around() -> None:
         (e.t, e.data["entered"]) for _, e in events if e.kind == "task" and "entered" in e.data
     ]
     t_held = held[0].t
-    assert {"R23", "R8"} & {r for t, r in entered if t_held < t < 38.0}
-    assert {"R23", "R8"} <= {r for t, r in entered if t < 38.0}
+    assert {"R23", "R8"} <= {r for t, r in entered if t_held < t < 38.0}
     assert not any(r == "R20" for t, r in entered if t_held < t < 38.0)
     assert any(r == "R20" for t, r in entered if t > 38.0)
     assert summary["robots"]["rosie0"]["longest_stall_s"] <= STALL
