@@ -50,12 +50,12 @@ def test_a_takeover_reallocates_and_the_robot_gets_its_work_back(tmp_path: Path)
     assert all(ws.region_at(s.message.x, s.message.y) != "R20" for s in rec.of_kind(Pose))
 
 
-def test_a_robot_stuck_at_a_blocked_goal_hands_over_and_the_rest_goes_on(
-    tmp_path: Path,
-) -> None:
+def team_run(tmp_path: Path, human: dict) -> tuple[dict, list]:
+    """45 s of the team warehouse in lockstep with ``human`` on the floor: the summary and
+    the team events after the initial allocation, as ``(t, source, data)``."""
     doc = yaml.safe_load(resolve_scenario_path("team_warehouse").read_text())
     doc["team"]["reallocate_after"] = 3.0
-    doc["humans"] = [{"id": "human0", "radius": 0.25, "path": [[1.0, 0.0, 0.0]]}]  # in R16
+    doc["humans"] = [human]
     scenario = tmp_path / "team.yaml"
     scenario.write_text(yaml.safe_dump(doc))
     out = tmp_path / "run"
@@ -66,6 +66,29 @@ def test_a_robot_stuck_at_a_blocked_goal_hands_over_and_the_rest_goes_on(
     rec = read_recording(out / "run.mcap")
     events = [(s.message.t, s.message.source, s.message.data) for s in rec.of_kind(Event)
               if s.message.kind == "team" and not s.message.data["initial"]]  # fmt: skip
+    return summary, events
+
+
+def test_a_person_standing_in_a_team_goal_is_served_around_without_leaving_the_team(
+    tmp_path: Path,
+) -> None:
+    """A person stands in R16, one of rosie1's two goals: it holds R16 and serves R12
+    meanwhile (looking again every `RECHECK`), so it is never out for being stuck."""
+    person = {"id": "human0", "radius": 0.25, "path": [[1.0, 0.0, 0.0]]}  # in R16
+    summary, events = team_run(tmp_path, person)
+    assert not [e for e in events if "rosie1: stuck" in e[2]["out"]], events
+    visits = summary["team"]["goal_visits"]
+    assert visits["R16"] == 0 and visits["R12"] >= 3
+    assert summary["robots"]["rosie1"]["longest_stall_s"] <= 3.0
+
+
+def test_a_robot_stuck_at_a_blocked_goal_hands_over_and_the_rest_goes_on(
+    tmp_path: Path,
+) -> None:
+    # A person paces to and fro inside R16 at 0.1 m/s: never standing, so never a held
+    # region to serve around, and always in the way in.
+    pacing = [[0.8 + 0.4 * (k % 2), 0.0, 4.0 * k] for k in range(13)]
+    summary, events = team_run(tmp_path, {"id": "human0", "radius": 0.25, "path": pacing})
     stuck = [e for e in events if "rosie1: stuck" in e[2]["out"]]
     assert stuck, events
     first = min(t for t, _, _ in stuck)
