@@ -11,7 +11,9 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   with the neighbours' committed trajectories (timed points) as obstacles, people and
   robots whose broadcasts stopped as bodies seen by mocap; the highest-priority robot in
   range moves freely (its safety filter still on). Lower-priority robots give way to it and
-  are no obstacles of its local plan. The path is tracked point to point (the thesis uses a
+  are no obstacles of its local plan, nor is a robot of any priority whose broadcast says
+  it yields into a refuge off our route (`Coordination.yields_to_us`). The path is tracked
+  point to point (the thesis uses a
   PID; here the next point of the path is reached by feed-forward plus full correction) and
   broadcast as the committed trajectory.
 * **Communication-free mode** (5.2): a robot runs localTrajectory on an onset with every
@@ -31,7 +33,9 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
 * **Deadlocks**: no progress along the plan for ``replan.deadlock_time`` while in conflict;
   the robot that yields (lower priority; a tie is broken by id; people never yield) backs
-  off along a checked path, the other holds its course.
+  off along a checked path, the other holds its course. In priority mode a robot that held
+  for the other gives way itself when the other's broadcast goes on saying it keeps its
+  course (`AGREE_TIME`): each judged from its own poses, and they disagreed.
 """
 
 from __future__ import annotations
@@ -151,6 +155,12 @@ GIVE_WAY_TIME = 10.0
 """[s] after a standoff decided in our favour, the other body gives way: its onsets do not
 make us re-plan around it for this long (we keep our course, the safety filter keeps the
 distance)."""
+AGREE_TIME = 1.0
+"""[s] after a standoff decided in our favour (priority mode), how long the other robot's
+broadcast may go on saying it keeps its course (``navigate``) before we take it that it
+decided the other way and give way ourselves (`_disagreed`)."""
+LEAVING_SPEED = 0.05
+"""[m/s] a body moving away from us faster than this is going on its way (`_leaving`)"""
 CROSSING_HORIZON = 3.0
 """[s] how far ahead a body crossing our way is predicted (`crossing_verdict`)"""
 
@@ -236,6 +246,8 @@ class Coordination:
         """[s] when the blocker of the current yield was last sensed"""
         self._gives_way: dict[str, float] = {}
         """body -> until when [s] it gives way to us (a standoff decided for us)"""
+        self._held_for: dict[str, float] = {}
+        """robot -> when [s] we decided it gives way to us (priority mode, `_disagreed`)"""
         self._held_alone_since: float | None = None
         self._around_revision = -1
         self._crossing_hold = False
@@ -341,6 +353,11 @@ class Coordination:
 
         if active:
             self._last_conflict = t
+        balker = self._disagreed(obs, active, t)
+        if balker is not None:
+            decision = self._on_deadlock(obs, [balker], t, why="it kept its course")
+            if decision is not None:
+                return decision
         if self._refuge:
             if not self._evasions(obs, active):
                 return self._yield(obs, active, t)
@@ -442,6 +459,20 @@ class Coordination:
         theirs = self.priorities.get(other)
         return theirs is not None and theirs > self.spec.priority
 
+    def yields_to_us(self, other: str, neighbours: Mapping[str, RobotState]) -> bool:
+        """Whether robot ``other`` is giving way (priority mode): its fresh broadcast says
+        it yields, into a refuge off our route (`route`). Its conflict then needs no local
+        path of ours, whatever its priority: a local path around a robot driving into a
+        side bay took the corridor swap's robot 3.5 s for a cell, and the one in the bay,
+        out of sight of the corridor, gave up waiting before it came past."""
+        state = neighbours.get(other) if self.priority_mode else None
+        return (
+            state is not None
+            and state.mode == "yield"
+            and bool(state.route)
+            and state.route[-1] not in self.route()
+        )
+
     # -- decisions ---------------------------------------------------------------------------
 
     def _obstacles(self, obs: Observation, active: list[Other]) -> list | None:
@@ -477,7 +508,7 @@ class Coordination:
         if self.priority_mode and not any(
             o.is_human
             or o.id not in self.priorities
-            or self.priorities[o.id] < mine
+            or (self.priorities[o.id] < mine and not self.yields_to_us(o.id, obs.neighbours))
             or o.id not in obs.neighbours  # uncooperative: an obstacle for everyone
             for o in active
         ):
@@ -769,10 +800,13 @@ class Coordination:
         reach = self.params.sensing_radius + 0.5
         return [o for o in obs.others if math.hypot(o.x - pose[0], o.y - pose[1]) <= reach]
 
-    def _on_deadlock(self, obs: Observation, active: list[Other], t: float) -> Decision | None:
+    def _on_deadlock(
+        self, obs: Observation, active: list[Other], t: float, **why: str
+    ) -> Decision | None:
         """A deadlock: the robot that yields (`yields`) moves out of the way into a side
         region (a refuge) and holds there until the other has passed; the other holds its
-        course. Without a refuge it backs off along a checked path (`backoff_target`)."""
+        course. Without a refuge it backs off along a checked path (`backoff_target`).
+        ``why`` goes into the deadlock event."""
         if not active:
             return None
         pose = obs.pose
@@ -797,11 +831,15 @@ class Coordination:
         if not (who_yields(self.ws, me, them, taken) or escalated):
             self.emit("deadlock", other=other.id, action="hold")
             self._gives_way[other.id] = t + GIVE_WAY_TIME
+            if self.priority_mode and other.id in obs.neighbours:
+                self._held_for[other.id] = t
             return None
         self._deadlocks_with[other.id] = 0
+        self._held_for.pop(other.id, None)
+        self._gives_way.pop(other.id, None)
         refuge = self._find_refuge(obs, other)
         if refuge:
-            self.emit("deadlock", other=other.id, action="yield", refuge=refuge[-1])
+            self.emit("deadlock", other=other.id, action="yield", refuge=refuge[-1], **why)
             self._refuge = refuge
             self._refuge_blocker = other.id
             self._clear_since = None
@@ -829,9 +867,33 @@ class Coordination:
             other=other.id,
             action="back off" if bt.ok else "hold",
             gain=round(bt.gain, 3),
+            **why,
         )
         if bt.ok and bt.path is not None:
             self._start(bt.path, "backoff")
+        return None
+
+    def _disagreed(self, obs: Observation, active: list[Other], t: float) -> Other | None:
+        """The robot we decided gives way to us (a ``hold``) whose broadcast still says it
+        keeps its course `AGREE_TIME` s later, ahead of us: it decided the other way (each
+        robot judges `who_yields` from its own poses, and two robots near a region's edge
+        can see different regions). We give way then, as the deadlock's escalation would,
+        rather than both holding on until it is detected again (the corridor swap,
+        distributed: 6 s nose to nose). None while it agrees, or goes on its way ahead of
+        us (`_leaving`), or once it is out of our way; a robot yielding (``yield``) or
+        planning around us (``local``) agrees."""
+        if not self._held_for:
+            return None
+        x, y, _ = obs.pose
+        by_id = {o.id: o for o in active}
+        for other, since in list(self._held_for.items()):
+            o, state = by_id.get(other), obs.neighbours.get(other)
+            if o is None or state is None or state.mode != "navigate" or self._refuge:
+                del self._held_for[other]  # out of range, silent, agreeing, or we yield
+            elif t - since >= AGREE_TIME and self.ahead(x, y, o.x, o.y) and not _leaving(o, x, y):
+                del self._held_for[other]
+                self._deadlocks_with[other] = max(self._deadlocks_with.get(other, 0), 1)
+                return o
         return None
 
     def _find_refuge(self, obs: Observation, blocker: Other) -> list[str]:
@@ -981,6 +1043,13 @@ class Coordination:
 def latency(ms: float | None) -> dict[str, float]:
     """An event's ``latency_ms`` field [ms], absent when not measured (no timer)."""
     return {} if ms is None else {"latency_ms": round(ms, 3)}
+
+
+def _leaving(o: Other, x: float, y: float) -> bool:
+    """Whether body ``o`` moves away from ``(x, y)`` [m] (faster than `LEAVING_SPEED`): going
+    on its way ahead of us, not standing in it."""
+    d = math.hypot(o.x - x, o.y - y) or 1.0
+    return o.tracked and ((o.x - x) * o.vx + (o.y - y) * o.vy) / d > LEAVING_SPEED
 
 
 def _no_timer() -> float:

@@ -6,6 +6,7 @@ import dataclasses
 
 import pytest
 
+from agents.coordination import AGREE_TIME
 from agents.core import AgentCore, Observation, Other
 from agents.replan.occupancy import STAND_TIME
 from fleet.lockstep import LockstepRun
@@ -270,3 +271,59 @@ def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_
     assert abs(heading) < 1e-6  # our side: east
     out = core.coord._evade(obs, [person, beside])
     assert out is not None and out.command.vx < -0.3 and abs(out.command.vy) < 1e-6  # west
+
+
+def test_a_higher_priority_robot_yielding_into_a_bay_off_our_route_is_not_planned_around() -> None:
+    """The corridor swap: a (priority 0) has the longer way out, so it gives way into the bay
+    R7 below R16; b (priority 1) comes along the corridor. b keeps its course (the safety
+    filter keeps the distance) instead of a local path around a robot that is getting out
+    of its way: tracking one, b took 3.5 s for a cell, and a, in the bay and out of sight of
+    the corridor, gave up waiting before b came past. Not so when a drives anywhere else, or
+    yields into a refuge on b's route."""
+
+    def b_meets(mode: str, route: tuple[str, ...]) -> AgentCore:
+        core = AgentCore(load_scenario("encounters/corridor_swap"), "b", timer=lambda: 0.0)
+        core.executive.observe("R17")
+        core.executive.replan()
+        assert core.executive.upcoming(3) == ("R16", "R15", "R14")
+        state = RobotState(0.0, 1, "a", 1.9, -0.3, -1.57, "R16", mode, 0, (), route)
+        a = Other("a", 1.9, -0.3, vy=-0.3)  # 0.95 m from b, in range
+        core.step(Observation(0.0, (2.8, 0.0, 3.14), (a,), {"a": state}))
+        return core
+
+    core = b_meets("yield", ("R7",))
+    assert core.coord.path is None and core.mode == "navigate"
+    for mode, route in (("navigate", ("R16", "R15", "R14")), ("yield", ("R15",))):
+        core = b_meets(mode, route)
+        assert core.coord.path is not None or core.mode != "navigate", (mode, route)
+
+
+@pytest.mark.parametrize("theirs", ["navigate", "yield"])
+def test_a_robot_that_keeps_its_course_after_we_held_for_it_is_given_way_to(theirs: str) -> None:
+    """b, in R14 near its edge, judges a (in R13) to have the shorter way out (the bay R21)
+    and holds for it. a, judging from its own poses, may see both in R14 and keep its
+    course: distributed, the two stood nose to nose for 6 s. After `AGREE_TIME` s of a's
+    broadcast saying ``navigate``, b gives way itself (into R7); a's broadcast saying it
+    yields, a few ticks after b's decision, keeps b on its course."""
+    core = AgentCore(load_scenario("encounters/corridor_swap"), "b", timer=lambda: 0.0)
+    for region in ("R17", "R16", "R15", "R14"):
+        core.executive.observe(region)
+    core.executive.replan()
+    assert core.executive.upcoming(2) == ("R13", "R12")
+    a = Other("a", -0.55, 0.0, vx=0.2)
+    events, t = [], 0.0
+    while t < AGREE_TIME + 0.5:
+        mode = theirs if t > 0.25 else "navigate"  # a decides a few ticks after b
+        route = ("R21",) if mode == "yield" else ("R13", "R14", "R15")
+        state = RobotState(t, 1, "a", a.x, a.y, 0.0, "R13", mode, 0, (), route)
+        events += core.step(Observation(t, (0.45, 0.0, 3.14), (a,), {"a": state})).events
+        t += 0.1
+    deadlocks = [e.data for e in events if e.kind == "deadlock"]
+    assert deadlocks[0]["action"] == "hold", deadlocks
+    if theirs == "navigate":
+        assert deadlocks[1] == {
+            "other": "a", "action": "yield", "refuge": "R7", "why": "it kept its course"
+        }, deadlocks  # fmt: skip
+        assert core.mode == "yield"
+    else:
+        assert len(deadlocks) == 1 and core.mode == "navigate", deadlocks
