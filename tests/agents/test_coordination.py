@@ -274,12 +274,12 @@ def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_
 
 
 def test_a_higher_priority_robot_yielding_into_a_bay_off_our_route_is_not_planned_around() -> None:
-    """The corridor swap: a (priority 0) has the longer way out, so it gives way into the bay
-    R7 below R16; b (priority 1) comes along the corridor. b keeps its course (the safety
-    filter keeps the distance) instead of a local path around a robot that is getting out
-    of its way: tracking one, b took 3.5 s for a cell, and a, in the bay and out of sight of
-    the corridor, gave up waiting before b came past. Not so when a drives anywhere else, or
-    yields into a refuge on b's route."""
+    """The corridor swap: a (priority 0), next to the bay R7 below R16, has the shorter way
+    out, so it gives way into it; b (priority 1) comes along the corridor. b keeps its
+    course (the safety filter keeps the distance) instead of a local path around a robot
+    that is getting out of its way: tracking one, b took 3.5 s for a cell, and a, in the
+    bay and out of sight of the corridor, gave up waiting before b came past. Not so when a
+    drives anywhere else, or yields into a refuge on b's route."""
 
     def b_meets(mode: str, route: tuple[str, ...]) -> AgentCore:
         core = AgentCore(load_scenario("encounters/corridor_swap"), "b", timer=lambda: 0.0)
