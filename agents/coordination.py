@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.control import Body, BodyTwist, LocalMpc
+from agents.control import Body, BodyTwist, LocalMpc, SafetyFilter
 from agents.control.kinematics import world_to_body_command
 from agents.observation import Observation, Other
 from agents.planning.errors import UnsatisfiableError
@@ -80,6 +80,7 @@ __all__ = [
     "LOCAL_EXITS",
     "LOOKAHEAD",
     "MIN_EVASION",
+    "OUTRUN_MARGIN",
     "REFUGE_DEPTH",
     "REFUGE_HOLD",
     "REFUGE_STUCK",
@@ -140,7 +141,13 @@ SIDESTEP_ANGLES = (math.radians(45.0), math.radians(30.0), math.radians(60.0))
 WAY_AHEAD = 3
 """cells along a moving body's velocity that count as its way ahead (no refuge there)"""
 EVADE_MARGIN = 0.15
-"""[m] beyond the safe distance from a walking person's line that an evasion aims for"""
+"""[m] beyond the safe distance from a walking person's line that an evasion aims for, and
+from a robot beside its step"""
+OUTRUN_MARGIN = 0.05
+"""[m] beyond the safe distance from a robot beside an evasion's step, while the person is
+one the robot cannot outrun: the safety filter then lets it close on other robots down to
+the safe distance (`SafetyFilter.outrun`), so a robot 0.7 m beside the way out no longer
+sends the evasion across the walk, twice as far, where the person catches it"""
 MIN_EVASION = 0.25
 """[m] the shortest evasion step"""
 EVADE_SPEED = 0.1
@@ -193,8 +200,12 @@ class Coordination:
         executive: Executive,
         emit: Callable[..., None],
         timer: Callable[[], float] | None,
+        shield: SafetyFilter | None = None,
     ) -> None:
         self.scenario = scenario
+        self.shield = shield
+        """the robot's safety filter, which the evasions count on (`_step_clear`)"""
+        self._bodies: list[Body] = []
         self.id = robot_id
         self.spec = scenario.robot(robot_id)
         self.params = self.spec.params
@@ -271,6 +282,7 @@ class Coordination:
         ``bodies`` are the bodies in range as the safety filter and the local MPC take them.
         A decision that holds the robot back (`HOLD_MODES`) while it senses nobody is
         dropped after `STALL_LIMIT` s: nothing in reach can be a reason to wait."""
+        self._bodies = bodies
         sensed = self.sensed(obs)
         self._occupancy(obs, sensed)
         decision = self._decide(obs, bodies)
@@ -705,12 +717,14 @@ class Coordination:
         keeps walls, blocked regions and bodies), or None when nobody walks at us."""
         x, y, theta = obs.pose
         choice, best = None, math.inf
+        outrun = self.shield is not None and self.shield.outrun(obs.pose, self._bodies)
+        beside = OUTRUN_MARGIN if outrun else EVADE_MARGIN
         for heading, need in self._evasions(obs, active):
             ux, uy = math.cos(heading), math.sin(heading)
             probe = self.ws.region_at(x + 0.5 * self.ws.cell * ux, y + 0.5 * self.ws.cell * uy)
             if probe is None or probe in self.ws.blocked:
                 continue
-            if self._step_clear(obs, ux, uy, need) and need < best:
+            if self._step_clear(obs, ux, uy, need, beside) and need < best:
                 # The shortest clear way out, on either side of the walk: with the robot
                 # near the line of walk the other side is as near, and holding on to ours
                 # with a robot beside us there, it was boxed in and caught (the crowd).
@@ -722,18 +736,21 @@ class Coordination:
         cmd = world_to_body_command(theta, speed * choice[0], speed * choice[1], 0.0, self.dt)
         return Decision(cmd, "local", reason="out of a walking person's way")
 
-    def _step_clear(self, obs: Observation, ux: float, uy: float, length: float) -> bool:
+    def _step_clear(
+        self, obs: Observation, ux: float, uy: float, length: float, beside: float
+    ) -> bool:
         """Whether a straight step of ``length`` [m] along the unit (ux, uy), at full speed,
         keeps the safe distance plus `EVADE_MARGIN` from every body not walking at us (each
-        moving on at its estimated velocity): an evasion that runs into a robot beside us is
-        stopped by the safety filter half way, still in the person's walk."""
+        moving on at its estimated velocity), plus ``beside`` [m] from a robot: an evasion
+        that runs into a robot beside us is stopped by the safety filter half way, still in
+        the person's walk (`OUTRUN_MARGIN` while the filter lets us close on robots)."""
         x, y, _ = obs.pose
         v = self.params.v_max
         duration = length / v
-        clear = self.params.safe_distance + EVADE_MARGIN
         for o in obs.others:
             if o.is_human and math.hypot(o.vx, o.vy) >= EVADE_SPEED:
                 continue  # a walker: what the evasion is for
+            clear = self.params.safe_distance + (EVADE_MARGIN if o.is_human else beside)
             # closest approach over the step, relative motion (v u - v_o) from (x - o)
             rx, ry = x - o.x, y - o.y
             wx, wy = v * ux - o.vx, v * uy - o.vy

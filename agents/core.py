@@ -105,7 +105,9 @@ class AgentCore:
             self.params, scenario.safety, self.dt, sensing_rule=scenario.replan.sensing
         )
         self.mixer = MixedInitiative.from_scenario(scenario, robot_id)
-        self.coord = Coordination(scenario, robot_id, self.executive, self._emit, timer)
+        self.coord = Coordination(
+            scenario, robot_id, self.executive, self._emit, timer, self.shield
+        )
         self.mode = "idle"
         self.region = self.spec.start
         self._nav_key: tuple[str, str] | None = None
@@ -387,7 +389,9 @@ class AgentCore:
         when the new task has no plan from here."""
         self.executive.swap(planner, planner.initial_belief())
         self.planner = planner
-        self.coord = Coordination(self.scenario, self.id, self.executive, self._emit, self._timer)
+        self.coord = Coordination(
+            self.scenario, self.id, self.executive, self._emit, self._timer, self.shield
+        )
         self._nav_key = None
         self._step_revision = -1
         self._action_since = None

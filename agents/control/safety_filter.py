@@ -63,6 +63,18 @@ across the walk at ``v_robot`` misses by ``d sin(atan(v_robot / v_person))``; 0.
 person at 0.6 m/s behind a robot at 0.49 m/s); the filter then keeps their row, the robot
 flees ahead of them and brakes, and a person who does not stop walks into it.
 
+A robot in the way out. Another robot's row assumes it may come at us at ``other_speed``:
+with a robot 0.8 m away (``h`` = 0.2 m at the defaults) we may close on it at 0.04 m/s. A
+robot with another on its side of a person's walk then cannot step out of it, flees ahead
+of them, and a person it cannot outrun walks into it (the crowds of the encounter suite).
+So while a person in range is one the robot cannot outrun along their row (`outrun`; at
+any distance, inside the safe distance too), the other robots' rows are taken at closing
+speed 0, which allows the full 0.35 m/s there (static obstacles and bodies with a
+``max_speed`` keep theirs). The barrier between the two robots still holds: every robot
+of the fleet runs this filter on every command (teleoperated ones too), and two rows that
+each allow ``h`` to shrink by at most ``alpha dt h`` per period add up to the two-robot
+argument above, whatever the other's real speed.
+
 Solved exactly, not iteratively. With two decision variables the optimum has at most two
 linearly independent active constraints, so it is the request itself, its projection onto
 one constraint line, or the crossing of two; the braking problem (an LP in ``(v, s)``) has
@@ -255,6 +267,13 @@ class SafetyFilter:
         a, b = arr[:, :2], arr[:, 2]
         ref = np.array((sat.vx, sat.vy))
         walkers = self._walkers(x, y, bodies, arr)
+        if self._outrun(bodies, arr):
+            # a person we cannot outrun: the other robots' filters keep their half (module
+            # docstring, "A robot in the way out")
+            rows = self._rows(x, y, theta, bodies, robots_filtered=True)
+            arr = np.array(rows)
+            a, b = arr[:, :2], arr[:, 2]
+            walkers = self._walkers(x, y, bodies, arr)
         if not walkers:
             if np.all(a @ ref >= b):
                 return FilterResult(sat, requested, base, len(rows), 0.0, min_clear)
@@ -286,14 +305,43 @@ class SafetyFilter:
         )
 
     def barrier_rows(
-        self, state: Sequence[float] | np.ndarray, bodies: Sequence[Body]
+        self,
+        state: Sequence[float] | np.ndarray,
+        bodies: Sequence[Body],
+        *,
+        robots_filtered: bool | None = None,
     ) -> np.ndarray:
         """The barrier rows for the robot at ``state`` as a ``(k, 4)`` array: body-frame row
         ``(a_x, a_y)``, bound ``b`` [m/s] and clearance ``h`` [m] per body considered, most
-        constraining first (for diagnostics and reference solvers)."""
+        constraining first (for diagnostics and reference solvers); ``robots_filtered``
+        whether other robots' rows are taken at closing speed 0 (None: as `solve` takes
+        them among these ``bodies``, `outrun`)."""
         x, y, theta = finite3(state)
-        rows = np.array(self._rows(x, y, theta, bodies), dtype=float).reshape(-1, 5)
-        return rows[:, :4]
+        if robots_filtered is None:
+            robots_filtered = self.outrun(state, bodies)
+        rows = self._rows(x, y, theta, bodies, robots_filtered=robots_filtered)
+        return np.array(rows, dtype=float).reshape(-1, 5)[:, :4]
+
+    def outrun(self, state: Sequence[float] | np.ndarray, bodies: Sequence[Body]) -> bool:
+        """Whether a tracked, walking person among ``bodies`` is faster than the robot at
+        ``state`` can flee from them along their row: then `solve` takes the other robots'
+        rows at closing speed 0 (module docstring, "A robot in the way out")."""
+        x, y, theta = finite3(state)
+        rows = self._rows(x, y, theta, bodies)
+        return bool(rows) and self._outrun(bodies, np.array(rows))
+
+    def _outrun(self, bodies: Sequence[Body], rows: np.ndarray) -> bool:
+        """Whether a row's body is a person the robot cannot outrun (`_urgent`), at any
+        distance: one already inside the safe distance most of all."""
+        return any(self._urgent(bodies[int(j)], ax, ay) for ax, ay, _, _, j in rows.tolist())
+
+    def _urgent(self, body: Body, ax: float, ay: float) -> bool:
+        """Whether ``body`` is a tracked person faster than the robot can flee from along
+        its row ``(ax, ay)`` (body frame) at the box's best speed that way."""
+        if not body.is_human or body.velocity is None:
+            return False
+        speed = math.hypot(*body.velocity) + self.safety.velocity_error
+        return speed >= self.robot.v_max * (abs(ax) + abs(ay))
 
     def _rows(
         self,
@@ -301,10 +349,13 @@ class SafetyFilter:
         y: float,
         theta: float,
         bodies: Sequence[Body],
+        *,
+        robots_filtered: bool = False,
     ) -> list[tuple[float, float, float, float, int]]:
         """Barrier rows ``(a_x, a_y, b, h, j)``: ``a = R(theta)' n`` (the row in the body
         frame) of ``bodies[j]``, most constraining (largest ``b``) first, at most
-        ``max_bodies``."""
+        ``max_bodies``; ``robots_filtered``: another robot's closing speed is 0, not the
+        assumed one (its own filter keeps its half of the barrier)."""
         c, s = math.cos(theta), math.sin(theta)
         alpha = self.safety.alpha
         sensing = self.robot.sensing_radius
@@ -322,7 +373,11 @@ class SafetyFilter:
                 nx, ny = -c, -s
             d_safe = self._d_safe(body)
             h = d - d_safe
-            b = self.closing_speed(body, nx, ny) + self.turn_margin - alpha * h
+            if robots_filtered and not body.is_human and body.max_speed is None:
+                closing = 0.0
+            else:
+                closing = self.closing_speed(body, nx, ny)
+            b = closing + self.turn_margin - alpha * h
             rows.append((nx * c + ny * s, -nx * s + ny * c, b, h, j))
         rows.sort(key=lambda r: -r[2])
         return rows[: self.max_bodies]
@@ -341,7 +396,6 @@ class SafetyFilter:
         if self.safety.pass_horizon <= 0.0:
             return {}
         out = {}
-        vm = self.robot.v_max
         for i, (ax, ay, _, _, j) in enumerate(rows.tolist()):
             body = bodies[int(j)]
             if not body.is_human or body.velocity is None:
@@ -351,9 +405,7 @@ class SafetyFilter:
             if math.hypot(px, py) < d_safe:
                 continue
             vx, vy = body.velocity
-            # fleeing along the row at the box's best speed that way cannot outrun them
-            urgent = math.hypot(vx, vy) + self.safety.velocity_error >= vm * (abs(ax) + abs(ay))
-            out[i] = _Walker(px, py, vx, vy, d_safe, urgent)
+            out[i] = _Walker(px, py, vx, vy, d_safe, self._urgent(body, ax, ay))
         return out
 
     def _miss(self, walker: _Walker, theta: float, cand: np.ndarray, horizon: float) -> np.ndarray:

@@ -273,6 +273,24 @@ def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_
     assert out is not None and out.command.vx < -0.3 and abs(out.command.vy) < 1e-6  # west
 
 
+def test_a_robot_beside_the_near_way_out_of_a_faster_person_does_not_send_us_across() -> None:
+    """A person walks west at 0.5 m/s, faster than b can flee, along a line 0.2 m north of
+    b; robot a drives west 0.7 m south of b, a little behind it. Stepping south, b passes a
+    at 0.67 m: too close for the evasion's usual margin (0.75 m), and it went north, 0.95 m
+    across the walk, which the person reaches first. While the person is one b cannot
+    outrun, b's filter takes a's row at closing speed 0 (`SafetyFilter.outrun`), so the
+    near way out is clear to `OUTRUN_MARGIN`: b steps south."""
+    scenario = open_floor()
+    core = AgentCore(scenario, "b")
+    person = Other("p", 2.0, 0.2, -0.5, 0.0, 0.25, is_human=True)
+    beside = Other("a", 0.75, -0.7, -0.35, 0.0)
+    obs = Observation(0.0, (1.0, 0.0, 0.0), (person, beside))
+    core.coord._bodies = core.bodies_in_range(obs.pose, obs.others)
+    assert core.shield.outrun(obs.pose, core.coord._bodies)
+    out = core.coord._evade(obs, [person, beside])
+    assert out is not None and out.command.vy < -0.3 and abs(out.command.vx) < 1e-6  # south
+
+
 def test_a_higher_priority_robot_yielding_into_a_bay_off_our_route_is_not_planned_around() -> None:
     """The corridor swap: a (priority 0), next to the bay R7 below R16, has the shorter way
     out, so it gives way into it; b (priority 1) comes along the corridor. b keeps its

@@ -353,10 +353,12 @@ def _miss(state, command, person, velocity, horizon: float) -> float:
     return math.hypot(px + ux * tau, py + uy * tau)
 
 
-def _row_met_or_passed(shield: SafetyFilter, state, command, body: Body) -> bool:
-    """Whether ``command`` meets ``body``'s barrier row or, for a tracked, walking person at
-    the safe distance or more, takes the robot past them at it within the pass horizon."""
-    rows = shield.barrier_rows(state, [body])
+def _row_met_or_passed(shield: SafetyFilter, state, command, body: Body, scene) -> bool:
+    """Whether ``command`` meets ``body``'s barrier row, as the filter takes it among the
+    bodies of ``scene``, or, for a tracked, walking person at the safe distance or more,
+    takes the robot past them at it within the pass horizon."""
+    relaxed = shield.outrun(state, scene)
+    rows = shield.barrier_rows(state, [body], robots_filtered=relaxed)
     if not len(rows) or rows[0, :2] @ command[:2] >= rows[0, 2] - 1e-9:
         return True
     safe = max(shield.robot.safe_distance, shield.robot.radius + body.radius)
@@ -379,15 +381,16 @@ def test_the_pass_rule_holds_for_the_command_sent_not_only_the_request(
     state = (0.0, 0.0, 0.0)
     u = np.array((0.76, 0.66)) / math.hypot(0.76, 0.66)
     person = Body(-0.706, -0.375, radius=0.25, is_human=True, velocity=tuple(0.5 * u))
-    robot = Body(0.55, 0.75)
+    robot = Body(0.45, 0.615)  # near enough to change the request with its row at closing speed 0
     request = (0.35, 0.35, 0.0)
-    assert _row_met_or_passed(shield, state, request, person)
-    assert not _row_met_or_passed(shield, state, request, robot)
+    scene = [person, robot]
+    assert _row_met_or_passed(shield, state, request, person, scene)
+    assert not _row_met_or_passed(shield, state, request, robot, scene)
     out = shield.solve(state, request, [person, robot])
     assert out.status is FilterStatus.FILTERED
     command = (out.command.vx, out.command.vy)
-    assert _row_met_or_passed(shield, state, command, person), out
-    assert _row_met_or_passed(shield, state, command, robot), out
+    assert _row_met_or_passed(shield, state, command, person, scene), out
+    assert _row_met_or_passed(shield, state, command, robot, scene), out
 
 
 def test_every_command_meets_each_row_or_passes_its_walking_person(shield: SafetyFilter):
@@ -415,7 +418,7 @@ def test_every_command_meets_each_row_or_passes_its_walking_person(shield: Safet
         command = (out.command.vx, out.command.vy)
         assert max(abs(command[0]), abs(command[1])) <= 0.35 + 1e-12
         for body in bodies:
-            assert _row_met_or_passed(shield, state, command, body), (out, body)
+            assert _row_met_or_passed(shield, state, command, body, bodies), (out, body)
         rows = shield.barrier_rows(state, bodies)
         evaded += bool(np.any(rows[:, :2] @ command < rows[:, 2] - 1e-9))
         checked += 1
@@ -451,3 +454,35 @@ def test_a_faster_person_walking_after_the_robot_is_stepped_away_from(
         person = person + speed * DT * u
         state = tuple(path[-1])
     assert dmin >= exp1.defaults.safe_distance - 1e-6
+
+
+@pytest.mark.parametrize("offset", [0.2, 0.25, 0.3])
+def test_a_robot_beside_the_way_out_of_a_faster_person_does_not_box_the_robot_in(
+    exp1: Scenario, hold, offset
+):
+    """A person walks west at 0.5 m/s (faster than the robot's 0.35 m/s) along a line
+    ``offset`` north of robot a, from 1.05 m east (where a senses them); robot b drives west
+    0.75 m south of a, and a asks to step south, out of the walk. Both run the filter. With
+    b's row at the assumed 0.35 m/s, a had to move away from b (at 0.06 m/s): it fled west
+    ahead of the person and the person walked into it (least distance 0.20-0.28 m, where the
+    radii add to 0.525 m). While the person is one a cannot outrun, b's row is taken at closing
+    speed 0: a gets out of the walk by the safe distance, and the two robots keep theirs
+    (each filter keeps its half)."""
+    shield = SafetyFilter(exp1.defaults, exp1.safety, DT)
+    d_safe = exp1.defaults.safe_distance
+    a, b = (0.0, 0.0, 0.0), (0.0, -0.75, 0.0)
+    person, walk = np.array((1.05, offset)), np.array((-0.5, 0.0))
+    to_person = to_robot = math.inf
+    for _ in range(60):
+        walker = Body(*person, radius=0.25, is_human=True, velocity=tuple(walk))
+        out_a = shield.solve(a, (0.0, -0.35, 0.0), [walker, Body(b[0], b[1])])
+        out_b = shield.solve(b, (-0.35, 0.0, 0.0), [walker, Body(a[0], a[1])])
+        path_a, path_b = hold(a, out_a.command, DT), hold(b, out_b.command, DT)
+        for i, (p, q) in enumerate(zip(path_a, path_b, strict=True)):
+            w = person + walk * 0.01 * (i + 1)
+            to_person = min(to_person, math.hypot(p[0] - w[0], p[1] - w[1]))
+            to_robot = min(to_robot, math.hypot(p[0] - q[0], p[1] - q[1]))
+        person = person + walk * DT
+        a, b = tuple(path_a[-1]), tuple(path_b[-1])
+    assert to_person >= d_safe - 1e-6
+    assert to_robot >= d_safe - 1e-6
