@@ -38,7 +38,12 @@ by mode and reason (``stop: no fresh pose``, ``yield``, ``wait`` ...; ``watchdog
 stale`` is the simulator or a bridge stopping a base whose commands stopped arriving), and
 ``longest_stall_s`` is the longest time [s] it stayed in such a mode while no other body was
 within reach: its sensing radius plus the other's radius (`alone`), i.e. while nothing it
-could see held it back. ``goal_entries`` sums the visits of the task's goal regions.
+could see held it back. ``goal_entries`` counts the entries into the task's goal regions
+that serve a goal anew: with two or more goal regions, entering the one the robot entered
+last (or started in) does not count -- a robot pushed out of its goal by a passer-by and
+back in, or one wobbling over the goal's edge, serves nothing its task asks for (the
+crowds and the doorway counted such re-entries, alone a robot never makes them, so the
+ratio of the two overstated the efficiency); with one goal region every entry counts.
 
 Conflicts: ``robots.<id>.conflicts`` counts the onsets each robot reported (a body entering
 its sensing area); ``encounters`` counts them once per pair and encounter, as the thesis
@@ -103,6 +108,10 @@ class RobotMetrics:
     mode: str = ""
     least_distance: float = math.inf
     goals: tuple[str, ...] = ()
+    goal_entries: int = 0
+    """entries into a goal region that serve a goal anew (module docstring)"""
+    last_goal: str | None = None
+    """the goal region entered last (or started in)"""
     modes: Counter[str] = field(default_factory=Counter)
     """[s] time in each mode"""
     stops: Counter[str] = field(default_factory=Counter)
@@ -118,7 +127,7 @@ class RobotMetrics:
             "dwell_s": {
                 r: round(v, 1) for r, v in sorted(self.dwell.items(), key=lambda kv: int(kv[0][1:]))
             },
-            "goal_entries": sum(self.visits.get(g, 0) for g in self.goals),
+            "goal_entries": self.goal_entries,
             "suffix_cycles": self.suffix_cycles,
             "conflicts": self.conflicts,
             "replans": self.replans,
@@ -340,12 +349,16 @@ class RunMetrics:
         if region is not None and region != robot.region:
             if robot.region is not None:  # the start region is not a visit
                 robot.visits[region] += 1
+                if region in robot.goals and (len(robot.goals) == 1 or region != robot.last_goal):
+                    robot.goal_entries += 1
                 monitor = self._monitors.get(body)
                 if monitor is not None and monitor.enter(region):
                     robot.violations += 1
             elif (monitor := self._monitors.get(body)) is not None:
                 monitor.start(region)
             robot.region = region
+            if region in robot.goals:
+                robot.last_goal = region
 
     def _on_event(self, parsed: keys.ParsedKey, event: Event) -> None:
         if event.kind == "timing":

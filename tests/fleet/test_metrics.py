@@ -33,6 +33,28 @@ def test_visits_count_entries_not_the_start() -> None:
     assert m.robots["rosie0"].region == "R8"
 
 
+def test_goal_entries_count_a_goal_served_anew_not_a_re_entry() -> None:
+    m = RunMetrics(load_scenario("exp1_local"))
+    # rosie0 ([]<> R8 && []<> R20) starts in R7 (-2,-1): into R8 (-1,-1), out to R14 (-1,0)
+    # and back into R8 (pushed out and back: serves nothing), over to R20 (-1,1), back to R8.
+    path = [(-2, -1), (-1, -1), (-1, 0), (-1, -1), (-1, 0), (-1, 1), (-1, 0), (-1, -1)]
+    feed_path(m, "rosie0", path)
+    robot = m.robots["rosie0"].as_dict()
+    assert robot["visits"] == {"R8": 3, "R14": 3, "R20": 1}
+    assert robot["goal_entries"] == 3
+    # Starting in a goal: coming back into it before the other goal is no goal served.
+    m = RunMetrics(load_scenario("exp1_local"))
+    feed_path(m, "rosie0", [(-1, -1), (-1, 0), (-1, -1), (-1, 0), (-1, 1)])
+    assert m.robots["rosie0"].as_dict()["goal_entries"] == 1
+
+
+def test_goal_entries_of_a_single_goal_count_every_entry() -> None:
+    m = RunMetrics(load_scenario("encounters/swap4"))
+    # r0 (<> R46) from R39 (0,2) into R46 (0,3), out and in again.
+    feed_path(m, "r0", [(0, 2), (0, 3), (0, 2), (0, 3)])
+    assert m.robots["r0"].as_dict()["goal_entries"] == 2
+
+
 def test_dwell_is_the_time_in_each_region_without_dropout_gaps() -> None:
     m = RunMetrics(load_scenario("exp2_local"))
     # rosie1 starts in R13 (-2, 0), drives into R19 (-2, 1) and parks there.
