@@ -33,9 +33,12 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
 * **Deadlocks**: no progress along the plan for ``replan.deadlock_time`` while in conflict;
   the robot that yields (lower priority; a tie is broken by id; people never yield) backs
-  off along a checked path, the other holds its course. In priority mode a robot that held
-  for the other gives way itself when the other's broadcast goes on saying it keeps its
-  course (`AGREE_TIME`): each judged from its own poses, and they disagreed.
+  off along a checked path, the other holds its course. Each robot judges who yields from
+  its own poses, and two of them can disagree (`Coordination._disagreed`). In priority mode
+  a robot that held for the other gives way itself when the other's broadcast goes on
+  saying it keeps its course (`AGREE_TIME`). Communication-free, a robot that kept its
+  course and has stood, with the other standing in its way, for `AGREE_TIME` decides
+  again from those still poses, which both see alike.
 """
 
 from __future__ import annotations
@@ -92,6 +95,7 @@ __all__ = [
     "RIGHT_OF_WAY_ANGLE",
     "SIDESTEP_ANGLES",
     "STALL_LIMIT",
+    "STILL_DISTANCE",
     "WAY_AHEAD",
     "Coordination",
     "Decision",
@@ -163,9 +167,13 @@ GIVE_WAY_TIME = 10.0
 make us re-plan around it for this long (we keep our course, the safety filter keeps the
 distance)."""
 AGREE_TIME = 1.0
-"""[s] after a standoff decided in our favour (priority mode), how long the other robot's
-broadcast may go on saying it keeps its course (``navigate``) before we take it that it
-decided the other way and give way ourselves (`_disagreed`)."""
+"""[s] after a standoff decided in our favour, how long the other robot's broadcast may go
+on saying it keeps its course (``navigate``, priority mode), or the two of us stand still
+nose to nose (communication-free), before we take it that it decided the other way
+(`_disagreed`): priority mode, we give way ourselves; communication-free, we decide again
+from the still poses."""
+STILL_DISTANCE = 0.03
+"""[m] a robot that has moved less than this since it stopped stands (`Coordination._disagreed`)"""
 LEAVING_SPEED = 0.05
 """[m/s] a body moving away from us faster than this is going on its way (`_leaving`)"""
 CROSSING_HORIZON = 3.0
@@ -258,7 +266,10 @@ class Coordination:
         self._gives_way: dict[str, float] = {}
         """body -> until when [s] it gives way to us (a standoff decided for us)"""
         self._held_for: dict[str, float] = {}
-        """robot -> when [s] we decided it gives way to us (priority mode, `_disagreed`)"""
+        """robot -> when [s] we decided it gives way to us (`_disagreed`)"""
+        self._still = (0.0, math.inf, math.inf)
+        """(since [s], x, y [m]): where the robot has stood, within `STILL_DISTANCE`, since
+        when (`_disagreed`, communication-free)"""
         self._held_alone_since: float | None = None
         self._around_revision = -1
         self._crossing_hold = False
@@ -342,6 +353,8 @@ class Coordination:
     def _decide(self, obs: Observation, bodies: list[Body]) -> Decision:
         pose = obs.pose
         t = obs.t
+        if math.hypot(pose[0] - self._still[1], pose[1] - self._still[2]) > STILL_DISTANCE:
+            self._still = (t, pose[0], pose[1])
         up = self.conflicts.update(t, (pose[0], pose[1]), obs.others)
         for body in up.onsets:
             self.emit("conflict", other=body, count=up.count)
@@ -367,7 +380,8 @@ class Coordination:
             self._last_conflict = t
         balker = self._disagreed(obs, active, t)
         if balker is not None:
-            decision = self._on_deadlock(obs, [balker], t, why="it kept its course")
+            why = "it kept its course" if self.priority_mode else "it stood in our way"
+            decision = self._on_deadlock(obs, [balker], t, retake=not self.priority_mode, why=why)
             if decision is not None:
                 return decision
         if self._refuge:
@@ -538,7 +552,14 @@ class Coordination:
             # other at once (a four-way crossing: all four wandered off for 10 s, then
             # deadlocked in turn), unless the robot ahead is cornered (`_standoff`).
             self._pending = False
-            return self._standoff(obs, active) or _NAVIGATE
+            decision = self._standoff(obs, active)
+            if decision is not None or self._refuge:
+                return decision or _NAVIGATE
+            x, y, _ = obs.pose
+            for o in active:  # each gives way to us, as we judge: watch that it agrees
+                if not o.is_human and o.id in self.priorities and self.ahead(x, y, o.x, o.y):
+                    self._held_for.setdefault(o.id, obs.t)
+            return _NAVIGATE
         obstacles = self._obstacles(obs, active)
         if obstacles is None:
             return Decision(_ZERO, "wait", reason="a higher-priority broadcast")
@@ -818,12 +839,15 @@ class Coordination:
         return [o for o in obs.others if math.hypot(o.x - pose[0], o.y - pose[1]) <= reach]
 
     def _on_deadlock(
-        self, obs: Observation, active: list[Other], t: float, **why: str
+        self, obs: Observation, active: list[Other], t: float, retake: bool = False, **why: str
     ) -> Decision | None:
         """A deadlock: the robot that yields (`yields`) moves out of the way into a side
         region (a refuge) and holds there until the other has passed; the other holds its
         course. Without a refuge it backs off along a checked path (`backoff_target`).
-        ``why`` goes into the deadlock event."""
+        ``retake``: the decision taken again from still poses because the other did not
+        agree (`_disagreed`, communication-free): not a second deadlock with it (no
+        escalation), and a hold is not watched again. ``why`` goes into the deadlock
+        event."""
         if not active:
             return None
         pose = obs.pose
@@ -836,8 +860,9 @@ class Coordination:
         # agree). If that did not resolve it (the yielder found no route live for its task:
         # a second deadlock with the same body), this robot yields too, so a dead end
         # cannot block forever.
-        self._deadlocks_with[other.id] = self._deadlocks_with.get(other.id, 0) + 1
-        escalated = self._deadlocks_with[other.id] >= 2
+        if not retake:
+            self._deadlocks_with[other.id] = self._deadlocks_with.get(other.id, 0) + 1
+        escalated = not retake and self._deadlocks_with[other.id] >= 2
         taken = {
             r
             for o in obs.others
@@ -846,9 +871,9 @@ class Coordination:
         me = (self.id, self.spec.priority, (pose[0], pose[1]))
         them = (other.id, other_prio, (other.x, other.y))
         if not (who_yields(self.ws, me, them, taken) or escalated):
-            self.emit("deadlock", other=other.id, action="hold")
+            self.emit("deadlock", other=other.id, action="hold", **why)
             self._gives_way[other.id] = t + GIVE_WAY_TIME
-            if self.priority_mode and other.id in obs.neighbours:
+            if not retake and (other.id in obs.neighbours or not self.priority_mode):
                 self._held_for[other.id] = t
             return None
         self._deadlocks_with[other.id] = 0
@@ -891,25 +916,47 @@ class Coordination:
         return None
 
     def _disagreed(self, obs: Observation, active: list[Other], t: float) -> Other | None:
-        """The robot we decided gives way to us (a ``hold``) whose broadcast still says it
-        keeps its course `AGREE_TIME` s later, ahead of us: it decided the other way (each
-        robot judges `who_yields` from its own poses, and two robots near a region's edge
-        can see different regions). We give way then, as the deadlock's escalation would,
-        rather than both holding on until it is detected again (the corridor swap,
-        distributed: 6 s nose to nose). None while it agrees, or goes on its way ahead of
-        us (`_leaving`), or once it is out of our way; a robot yielding (``yield``) or
-        planning around us (``local``) agrees."""
+        """The robot we decided gives way to us (a ``hold``, or keeping our course with it
+        ahead) that does not, `AGREE_TIME` s later, ahead of us: it decided the other way.
+        Each robot judges `who_yields` from its own poses, and two robots near a region's
+        edge can see different regions, so both may keep their course (the corridor swap,
+        distributed: 6 s nose to nose, until the deadlock detector).
+
+        * Priority mode: its broadcast still says ``navigate``. We give way then, as the
+          deadlock's escalation would; a robot yielding (``yield``) or planning around us
+          (``local``) agrees, and one going on its way ahead of us (`_leaving`) is none.
+        * Communication-free: it has stood still (`STAND_SPEED`) in our way while we have
+          stood (within `STILL_DISTANCE`) for `AGREE_TIME` s. The decision is taken again
+          then, from poses that are still, which both robots see alike (not an
+          escalation: the first decisions were each taken from its own moving view).
+
+        None while it agrees, or once it is out of our way."""
         if not self._held_for:
             return None
         x, y, _ = obs.pose
         by_id = {o.id: o for o in active}
         for other, since in list(self._held_for.items()):
-            o, state = by_id.get(other), obs.neighbours.get(other)
-            if o is None or state is None or state.mode != "navigate" or self._refuge:
-                del self._held_for[other]  # out of range, silent, agreeing, or we yield
-            elif t - since >= AGREE_TIME and self.ahead(x, y, o.x, o.y) and not _leaving(o, x, y):
+            o = by_id.get(other)
+            if self.priority_mode:
+                state = obs.neighbours.get(other)
+                if o is None or state is None or state.mode != "navigate" or self._refuge:
+                    del self._held_for[other]  # out of range, silent, agreeing, or we yield
+                elif (
+                    t - since >= AGREE_TIME and self.ahead(x, y, o.x, o.y) and not _leaving(o, x, y)
+                ):
+                    del self._held_for[other]
+                    self._deadlocks_with[other] = max(self._deadlocks_with.get(other, 0), 1)
+                    return o
+                continue
+            if o is None or self._refuge:
+                del self._held_for[other]  # out of range, or we yield
+            elif (
+                t - max(since, self._still[0]) >= AGREE_TIME
+                and o.tracked
+                and math.hypot(o.vx, o.vy) <= STAND_SPEED
+                and self.ahead(x, y, o.x, o.y)
+            ):
                 del self._held_for[other]
-                self._deadlocks_with[other] = max(self._deadlocks_with.get(other, 0), 1)
                 return o
         return None
 

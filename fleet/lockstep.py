@@ -18,7 +18,9 @@ one `agents.observer.MocapIntake` tracks the bodies for all of them.
 
 ``--jitter SEED`` (`Jitter`) gives the run the distributed runner's timing, reproducibly:
 each agent ticks at its own phase within the control period (drawn from the seed, as
-independent processes do) and its command takes effect `COMMAND_DELAY` after its tick. The
+independent processes do), starts up to `START_SPREAD` late (whole control periods, drawn
+too: processes come up one after another, so the robots do not move in step) and its
+command takes effect `COMMAND_DELAY` after its tick. The
 distributed runs reach states that the plain lockstep runs of the same scenario and seed do
 not (issue 14: a collision in a distributed crowd run, none in 40 lockstep seeds); a
 jittered run reaches such states and can be replayed.
@@ -49,7 +51,7 @@ from sim.world import World
 
 log = logging.getLogger("ltl-fleet.lockstep")
 
-__all__ = ["COMMAND_DELAY", "TELEOP_RATE", "Jitter", "LockstepRun", "run_lockstep"]
+__all__ = ["COMMAND_DELAY", "START_SPREAD", "TELEOP_RATE", "Jitter", "LockstepRun", "run_lockstep"]
 
 TELEOP_RATE = 50.0
 """[Hz] scripted operators publish at the joystick node's rate."""
@@ -57,6 +59,12 @@ COMMAND_DELAY = 0.02
 """[s] from a jittered agent's tick to its command taking effect: two world steps at the
 default 100 Hz, for the tick's computation and the command's way to the simulator (a
 chosen figure, not a measured one)."""
+START_SPREAD = 0.15
+"""[s] how much later than the first a jittered agent may start ticking: distributed runs'
+agents go from ``idle`` to ``navigate`` 0.1 to 0.2 s into the run, one after another (a
+chosen figure from those). A world that starts symmetric stays so in a run whose robots
+start together: two robots meeting head-on then see mirrored scenes at every instant and
+never judge the encounter differently, as distributed robots do."""
 _FLAT = (Pose, MocapFrame)
 """Message types whose decoding of their own encoding is an equal message."""
 
@@ -64,11 +72,13 @@ _FLAT = (Pose, MocapFrame)
 @dataclass(frozen=True, slots=True)
 class Jitter:
     """A jittered lockstep run's timing (module docstring): ``seed`` draws each agent's
-    phase, a whole number of world steps within the control period; ``delay`` [s] from a
-    tick to its command taking effect, rounded to world steps."""
+    phase, a whole number of world steps within the control period, and its start, a whole
+    number of control periods within ``start_spread`` [s]; ``delay`` [s] from a tick to its
+    command taking effect, rounded to world steps."""
 
     seed: int
     delay: float = COMMAND_DELAY
+    start_spread: float = START_SPREAD
 
 
 class LockstepRun:
@@ -116,15 +126,22 @@ class LockstepRun:
             for op in scenario.teleop
         ]
         self._step = 0
-        # Each agent's phase [world steps] and its commands not yet in effect, (step, robot,
-        # command); without jitter every phase is 0 and a command takes effect at once.
+        # Each agent's phase and first tick [world steps] and its commands not yet in effect,
+        # (step, robot, command); without jitter every phase is 0, every agent starts at
+        # once and a command takes effect at once.
         self.phase = dict.fromkeys(self.cores, 0)
+        self.start = dict.fromkeys(self.cores, 0)
         self.delay_steps = 0
         self._pending: list[tuple[int, str, tuple[float, float, float]]] = []
         if jitter is not None:
             draw = random.Random(jitter.seed)
             self.phase = {rid: draw.randrange(self.ticks_per_control) for rid in self.cores}
             self.delay_steps = max(0, round(jitter.delay / self.sim_dt))
+            periods = int(jitter.start_spread * scenario.control.rate + 1e-9) + 1
+            self.start = {
+                rid: self.phase[rid] + self.ticks_per_control * draw.randrange(periods)
+                for rid in self.cores
+            }
 
     def _deliver(self, key: str, message: Message, sink) -> None:
         """What the bus would do: hand the message to its subscribers and the recorder."""
@@ -162,7 +179,10 @@ class LockstepRun:
                     sink(keys.teleop(self.ns, robot), msg)
         now = world.t
         for rid, core in self.cores.items():
-            if (self._step - self.phase[rid]) % self.ticks_per_control:
+            if (
+                self._step < self.start[rid]
+                or (self._step - self.phase[rid]) % self.ticks_per_control
+            ):
                 continue
             obs = self.inputs[rid].build(now)
             self._team_tick(rid, core, now, obs, sink)

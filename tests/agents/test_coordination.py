@@ -9,7 +9,7 @@ import pytest
 from agents.coordination import AGREE_TIME
 from agents.core import AgentCore, Observation, Other
 from agents.replan.occupancy import STAND_TIME
-from fleet.lockstep import LockstepRun
+from fleet.lockstep import Jitter, LockstepRun
 from protocol.messages import Event, Pose, RobotState
 from protocol.scenario import load_scenario, parse_scenario
 
@@ -345,3 +345,57 @@ def test_a_robot_that_keeps_its_course_after_we_held_for_it_is_given_way_to(thei
         assert core.mode == "yield"
     else:
         assert len(deadlocks) == 1 and core.mode == "navigate", deadlocks
+
+
+@pytest.mark.parametrize("stands", [True, False])
+def test_a_robot_that_stands_in_our_way_after_we_kept_our_course_is_decided_for_again(
+    stands: bool,
+) -> None:
+    """Communication-free, b (in R14) sees a in R13 coming at it: a has the shorter way out
+    (the bay R21), so b keeps its course. a, judging from its own poses, saw both in R14
+    and kept its course too (distributed: 6 s nose to nose, until the deadlock detector).
+    Once a has stood in b's way, at (-0.2, 0) in R14, while b stood, for `AGREE_TIME` s,
+    b decides again from those still poses, which a sees alike: both in R14, the tie goes
+    by priority, and b gives way (into R7). A robot that moves on (here: aside, around b)
+    agrees, and b keeps its course."""
+    core = AgentCore(load_scenario("encounters/corridor_swap_commfree"), "b", timer=lambda: 0.0)
+    for region in ("R17", "R16", "R15", "R14"):
+        core.executive.observe(region)
+    core.executive.replan()
+    assert core.executive.upcoming(2) == ("R13", "R12")
+    events, t = [], 0.0
+    while t < AGREE_TIME + 1.0:
+        if t < 0.5:
+            a = Other("a", -0.55 + 0.35 * t / 0.5, 0.0, vx=0.35)
+        elif stands:
+            a = Other("a", -0.2, 0.0)
+        else:
+            a = Other("a", -0.2, 0.1 * (t - 0.5), vy=0.1)
+        events += core.step(Observation(t, (0.45, 0.0, 3.14), (a,))).events
+        t += 0.1
+    deadlocks = [e.data for e in events if e.kind == "deadlock"]
+    if stands:
+        assert deadlocks == [
+            {"other": "a", "action": "yield", "refuge": "R7", "why": "it stood in our way"}
+        ], deadlocks
+        assert core.mode == "yield"
+    else:
+        assert deadlocks == [] and core.mode == "navigate", deadlocks
+
+
+@pytest.mark.parametrize("jitter", [0, 3, 7, 12])
+def test_a_jittered_corridor_swap_gives_way_soon_after_the_encounter(jitter: int) -> None:
+    """Communication-free, with the distributed timing (`Jitter`: the robots start apart, so
+    they meet off the corridor's middle): one robot gives way within 2 s of the encounter's
+    onset, the other does not. At jitter seeds 7 and 12 the two judge the encounter from
+    their own poses differently and both keep their course; they decide again once they
+    stand nose to nose (`AGREE_TIME`), not 6 s later when the deadlock detector fires."""
+    scenario = load_scenario("encounters/corridor_swap_commfree")
+    lock = LockstepRun(scenario, jitter=Jitter(jitter))
+    events: list[Event] = []
+    while lock.world.t < 16.0:
+        lock.step(lambda key, msg: events.append(msg) if isinstance(msg, Event) else None)
+    onset = min(e.t for e in events if e.kind == "conflict")
+    yields = [e for e in events if e.kind == "deadlock" and e.data["action"] == "yield"]
+    assert len(yields) == 1 and yields[0].t - onset <= 2.0, (onset, yields)
+    assert lock.world.stats.collisions == 0

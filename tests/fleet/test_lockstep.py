@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from fleet.cli import main
-from fleet.lockstep import COMMAND_DELAY, Jitter, LockstepRun, run_lockstep
+from fleet.lockstep import COMMAND_DELAY, START_SPREAD, Jitter, LockstepRun, run_lockstep
 from fleet.recording import read_recording
 from fleet.report import summarize
 from protocol.messages import Twist
@@ -117,13 +117,21 @@ def test_a_jittered_run_is_reproducible_and_not_the_plain_one(tmp_path: Path) ->
 
 
 def test_a_jittered_agent_ticks_at_its_phase_and_is_obeyed_after_the_delay() -> None:
-    """Each agent ticks every control period at its own phase (whole world steps), and the
-    world takes its command `COMMAND_DELAY` after the tick, not at once."""
+    """Each agent ticks every control period at its own phase (whole world steps), from its
+    own start (whole control periods, at most `START_SPREAD` late), and the world takes its
+    command `COMMAND_DELAY` after the tick, not at once."""
     scenario = load_scenario("exp1_commfree_human")
     run_ = LockstepRun(scenario, jitter=Jitter(5))
     assert len(set(run_.phase.values())) > 1  # not one instant for all
     assert all(0 <= p < run_.ticks_per_control for p in run_.phase.values())
     assert run_.delay_steps == round(COMMAND_DELAY * scenario.sim.rate) == 2
+    period = run_.ticks_per_control
+    spread = round(START_SPREAD * scenario.sim.rate)
+    assert all(
+        (s - run_.phase[r]) % period == 0 and 0 <= s - run_.phase[r] <= spread
+        for r, s in run_.start.items()
+    )
+    assert any(s > run_.phase[r] for r, s in run_.start.items())  # not all at once
     ticks: dict[str, list[int]] = {}
     commands: dict[str, list[tuple[int, float]]] = {}
 
@@ -134,14 +142,14 @@ def test_a_jittered_agent_ticks_at_its_phase_and_is_obeyed_after_the_delay() -> 
 
     index = {rid: i for i, rid in enumerate(run_.world.robot_ids)}
     applied: dict[str, list[float]] = {rid: [] for rid in run_.cores}
-    for _ in range(3 * run_.ticks_per_control):
+    for _ in range(6 * period):
         run_.step(sink)
         for rid, i in index.items():
             applied[rid].append(float(run_.world.commands[i, 0]))
     changed = 0
+    assert ticks.keys() == run_.cores.keys()
     for rid, steps in ticks.items():
-        period = run_.ticks_per_control
-        assert steps == list(range(run_.phase[rid], 3 * period, period))
+        assert steps == list(range(run_.start[rid], 6 * period, period))
         before = 0.0  # the world's command before the robot's first
         for step, vx in commands[rid]:
             due = step + run_.delay_steps
