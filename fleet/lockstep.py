@@ -60,11 +60,12 @@ COMMAND_DELAY = 0.02
 default 100 Hz, for the tick's computation and the command's way to the simulator (a
 chosen figure, not a measured one)."""
 START_SPREAD = 0.15
-"""[s] how much later than the first a jittered agent may start ticking: distributed runs'
-agents go from ``idle`` to ``navigate`` 0.1 to 0.2 s into the run, one after another (a
-chosen figure from those). A world that starts symmetric stays so in a run whose robots
-start together: two robots meeting head-on then see mirrored scenes at every instant and
-never judge the encounter differently, as distributed robots do."""
+"""[s] how late into the run a jittered agent may start ticking (whole control periods,
+drawn for each): distributed runs' agents go from ``idle`` to ``navigate`` 0.1 to 0.2 s
+into the run, one after another (a chosen figure from those). A world that starts
+symmetric stays so in a run whose robots start together: two robots meeting head-on then
+see mirrored scenes at every instant and never judge the encounter differently, as
+distributed robots do."""
 _FLAT = (Pose, MocapFrame)
 """Message types whose decoding of their own encoding is an equal message."""
 
