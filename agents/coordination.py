@@ -52,6 +52,7 @@ import numpy as np
 
 from agents.control import Body, BodyTwist, LocalMpc, SafetyFilter
 from agents.control.kinematics import world_to_body_command
+from agents.control.static_obstacles import static_bodies
 from agents.observation import Observation, Other
 from agents.planning.errors import UnsatisfiableError
 from agents.replan import (
@@ -212,7 +213,7 @@ class Coordination:
     ) -> None:
         self.scenario = scenario
         self.shield = shield
-        """the robot's safety filter, which the evasions count on (`_step_clear`)"""
+        """the robot's safety filter, which the evasions count on (`_step_clear`, `_escapes`)"""
         self._bodies: list[Body] = []
         self.id = robot_id
         self.spec = scenario.robot(robot_id)
@@ -715,8 +716,16 @@ class Coordination:
 
     def _in_a_walk(self, obs: Observation, active: list[Other], path: LocalPath) -> bool:
         """Whether ``path`` ends ahead of a person walking at us, within the safe distance
-        of its line of walk: a way it will still be in, as the person does not stop."""
+        plus `EVADE_MARGIN` of its line of walk: a way it will still be in, as the person
+        does not stop."""
         ex, ey, _ = path.end_pose
+        return self._walked_into(obs, active, ex, ey, self.params.safe_distance + EVADE_MARGIN)
+
+    def _walked_into(
+        self, obs: Observation, active: list[Other], ex: float, ey: float, clear: float
+    ) -> bool:
+        """Whether the point ``(ex, ey)`` [m] lies ahead of a person walking at us (from
+        where they are now), within ``clear`` [m] of their line of walk."""
         for o in active:
             speed = math.hypot(o.vx, o.vy)
             if not (o.is_human and o.tracked) or speed < EVADE_SPEED:
@@ -727,35 +736,60 @@ class Coordination:
             dx, dy = ex - o.x, ey - o.y
             ahead = (dx * o.vx + dy * o.vy) / speed
             side = (o.vx * dy - o.vy * dx) / speed
-            if ahead > 0.0 and abs(side) < self.params.safe_distance + EVADE_MARGIN:
+            if ahead > 0.0 and abs(side) < clear:
                 return True
         return False
 
     def _evade(self, obs: Observation, active: list[Other]) -> Decision | None:
-        """Full speed along the heading of `_evasions` whose next half cell lies in free
-        space and whose step is clear of the other bodies (`_step_clear`), the shortest such
-        (else the first in free space; no task check: safety over task; the safety filter
-        keeps walls, blocked regions and bodies), or None when nobody walks at us."""
+        """Full speed along a heading of `_evasions` whose next half cell lies in free
+        space: the shortest whose step is clear of the other bodies (`_step_clear`), else
+        the first; but the first in that order that, rolled out through the safety filter
+        (`_escapes`), ends out of the walk. No task check: safety over task (the safety
+        filter keeps walls, blocked regions and bodies). None when nobody walks at us."""
         x, y, theta = obs.pose
-        choice, best = None, math.inf
         outrun = self.shield is not None and self.shield.outrun(obs.pose, self._bodies)
         beside = OUTRUN_MARGIN if outrun else EVADE_MARGIN
+        clear, blocked = [], []
         for heading, need in self._evasions(obs, active):
             ux, uy = math.cos(heading), math.sin(heading)
             probe = self.ws.region_at(x + 0.5 * self.ws.cell * ux, y + 0.5 * self.ws.cell * uy)
             if probe is None or probe in self.ws.blocked:
                 continue
-            if self._step_clear(obs, ux, uy, need, beside) and need < best:
-                # The shortest clear way out, on either side of the walk: with the robot
-                # near the line of walk the other side is as near, and holding on to ours
-                # with a robot beside us there, it was boxed in and caught (the crowd).
-                choice, best = (ux, uy), need
-            choice = choice or (ux, uy)  # every way out runs into someone: the first
-        if choice is None:
+            # The shortest clear way out, on either side of the walk: with the robot near
+            # the line of walk the other side is as near, and holding on to ours with a
+            # robot beside us there, it was boxed in and caught (the crowd).
+            fits = self._step_clear(obs, ux, uy, need, beside)
+            (clear if fits else blocked).append((need, ux, uy))
+        ways = sorted(clear, key=lambda way: way[0]) + blocked  # stable: our side first
+        if not ways:
             return None
+        _, ux, uy = next((w for w in ways if self._escapes(obs, active, *w)), ways[0])
         speed = self.params.v_max
-        cmd = world_to_body_command(theta, speed * choice[0], speed * choice[1], 0.0, self.dt)
+        cmd = world_to_body_command(theta, speed * ux, speed * uy, 0.0, self.dt)
         return Decision(cmd, "local", reason="out of a walking person's way")
+
+    def _escapes(
+        self, obs: Observation, active: list[Other], need: float, ux: float, uy: float
+    ) -> bool:
+        """Whether the step of ``need`` [m] along the unit ``(ux, uy)``, asked for at full
+        speed and rolled out through the safety filter for as long as it takes
+        (`SafetyFilter.rollout`, every body moving on at its estimated velocity), keeps the
+        safe distance and ends out of the walk (beyond the safe distance of its line).
+
+        Rolled out, not judged from the straight step alone: with a person coming from
+        behind and a robot beside the way out, the filter turns the step along the walk,
+        beside the robot, and the person catches the robot there (the crowd at seed 45,
+        jittered without the staggered start: r3 stepped south toward r0, was turned west
+        beside it and touched)."""
+        if self.shield is None:
+            return True
+        speed = self.params.v_max
+        end = self.shield.rollout(
+            obs.pose, (speed * ux, speed * uy), self._bodies, need / speed, self._walls
+        )
+        return end.least >= 0.0 and not self._walked_into(
+            obs, active, end.x, end.y, self.params.safe_distance
+        )
 
     def _step_clear(
         self, obs: Observation, ux: float, uy: float, length: float, beside: float
@@ -781,6 +815,10 @@ class Coordination:
             if closest < clear and closest < math.hypot(rx, ry) - 1e-9:
                 return False  # closer than the safe distance, and closing
         return True
+
+    def _walls(self, x: float, y: float) -> list[Body]:
+        """The walls and blocked regions the safety filter keeps at ``(x, y)`` [m]."""
+        return static_bodies(self.ws, x, y, self.params.sensing_radius, self.params.footprint)[0]
 
     def _evasions(self, obs: Observation, active: list[Other]) -> list[tuple[float, float]]:
         """Headings [rad] out of the way of the person walking at us soonest, with how far

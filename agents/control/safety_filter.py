@@ -95,8 +95,8 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -105,7 +105,7 @@ from agents.control.kinematics import BodyTwist, OmniKinematics, finite3
 from protocol.scenario import RobotParams, SafetyParams
 from protocol.sensing import reach_distance
 
-__all__ = ["Body", "FilterResult", "FilterStatus", "SafetyFilter"]
+__all__ = ["Body", "FilterResult", "FilterStatus", "Rollout", "SafetyFilter"]
 
 _FEAS_TOL = 1e-12  # [m/s] rounding accepted on a constraint row by the enumeration
 _DET_TOL = 1e-12  # two constraint lines closer to parallel than this do not cross
@@ -180,6 +180,17 @@ class FilterResult:
     def modified(self) -> bool:
         """Whether ``command`` differs from ``requested`` (any status but ``PASS``)."""
         return self.status is not FilterStatus.PASS
+
+
+@dataclass(frozen=True, slots=True)
+class Rollout:
+    """A request held through the filter (`SafetyFilter.rollout`): ``least`` [m] the least
+    clearance ``d - d_safe`` to the moving bodies on the way (walls not counted), and where
+    the robot ends, ``(x, y)`` [m] (world frame)."""
+
+    least: float
+    x: float
+    y: float
 
 
 class SafetyFilter:
@@ -303,6 +314,44 @@ class SafetyFilter:
         return FilterResult(
             BodyTwist(vx, vy, 0.0), requested, FilterStatus.BRAKE, len(rows), slack, min_clear
         )
+
+    def rollout(
+        self,
+        state: Sequence[float] | np.ndarray,
+        velocity: tuple[float, float],
+        bodies: Sequence[Body],
+        duration: float,
+        statics: Callable[[float, float], Sequence[Body]] | None = None,
+    ) -> Rollout:
+        """What holding a request achieves, not what it asks: the robot at ``state = (x, y,
+        theta)`` (world frame) asks for the world velocity ``velocity`` [m/s] for
+        ``duration`` [s] without turning, every period's command passed through this filter,
+        the bodies moving on at their velocity (standing without one); ``statics(x, y)`` the
+        walls and blocked regions at a point, kept as hard rows. A step out of a person's
+        walk that the filter turns along the walk (a robot beside the way out) ends in the
+        walk, however clear the step looked. The rollout stops at the first period that
+        ends inside a body's safe distance (``least < 0``): the request has failed there."""
+        x, y, theta = finite3(state, "state (x, y, theta)")
+        vx_w, vy_w = velocity
+        c, s = math.cos(theta), math.sin(theta)
+        cmd = BodyTwist(c * vx_w + s * vy_w, -s * vx_w + c * vy_w, 0.0)
+        moves = [(b, *(b.velocity or (0.0, 0.0))) for b in bodies]
+        safe = [self._d_safe(b) for b in bodies]
+        least = math.inf
+        dt = self.dt
+        for k in range(max(1, round(duration / dt))):
+            t = k * dt  # the bodies where they are at this period's start, then at its end
+            now = [replace(b, x=b.x + vx * t, y=b.y + vy * t) for b, vx, vy in moves]
+            walls = statics(x, y) if statics is not None else ()
+            u = self.solve((x, y, theta), cmd, [*now, *walls]).command
+            x += dt * (c * u.vx - s * u.vy)
+            y += dt * (s * u.vx + c * u.vy)
+            t += dt
+            for (b, vx, vy), d_safe in zip(moves, safe, strict=True):
+                least = min(least, math.hypot(x - b.x - vx * t, y - b.y - vy * t) - d_safe)
+            if least < 0.0:
+                break
+        return Rollout(least, x, y)
 
     def barrier_rows(
         self,

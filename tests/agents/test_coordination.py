@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import pytest
 
@@ -174,10 +175,13 @@ def test_a_person_walking_at_a_robot_is_evaded_to_its_other_side_when_ours_is_ta
     scenario = open_floor()
     core = AgentCore(scenario, "b")
     person = Other("p", 1.05, 0.95, 0.0, -0.5, 0.25, is_human=True)
-    alone = core.coord._evade(Observation(0.0, (1.0, 0.0, 0.0), (person,)), [person])
+    obs = Observation(0.0, (1.0, 0.0, 0.0), (person,))
+    core.coord._bodies = core.bodies_in_range(obs.pose, obs.others)
+    alone = core.coord._evade(obs, [person])
     assert alone is not None and alone.command.vx < -0.3 and abs(alone.command.vy) < 1e-6  # west
     beside = Other("a", 0.3, 0.0)  # 0.7 m west: a step west closes on it
     obs = Observation(0.0, (1.0, 0.0, 0.0), (person, beside))
+    core.coord._bodies = core.bodies_in_range(obs.pose, obs.others)
     taken = core.coord._evade(obs, [person, beside])
     assert taken is not None and taken.command.vx > 0.3 and abs(taken.command.vy) < 1e-6  # east
 
@@ -267,10 +271,30 @@ def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_
     person = Other("p", 0.98, 0.95, 0.0, -0.5, 0.25, is_human=True)
     beside = Other("a", 1.6, 0.55)
     obs = Observation(0.0, (1.0, 0.0, 0.0), (person, beside))
+    core.coord._bodies = core.bodies_in_range(obs.pose, obs.others)
     heading, _ = core.coord._evasions(obs, [person, beside])[0]
     assert abs(heading) < 1e-6  # our side: east
     out = core.coord._evade(obs, [person, beside])
     assert out is not None and out.command.vx < -0.3 and abs(out.command.vy) < 1e-6  # west
+
+
+def test_a_person_catching_up_from_behind_is_evaded_away_from_the_robot_beside_us() -> None:
+    """The crowd at seed 45, jittered without the staggered start: p1 turns at the east
+    wall and walks west at 0.45 m/s, 0.75 m behind r3, which stands 4 cm south of its line;
+    r0 drives west along y = -1. South is the shorter way out of the walk (0.71 m against
+    0.79 m north), but rolled out through the filter the person pushes r3 west beside r0,
+    still in the walk: r3 stepped south and was caught (centres 0.43 m apart at the least).
+    North is taken."""
+    core = AgentCore(load_scenario("encounters/crowd"), "r3")
+    person = Other("p1", 2.73, 0.02, -0.45, 0.0, 0.25, is_human=True)
+    beside = Other("r0", 1.84, -1.01, -0.35, 0.0)
+    obs = Observation(0.0, (1.98, -0.02, 0.0), (person, beside))
+    core.coord._bodies = core.bodies_in_range(obs.pose, obs.others)
+    assert len(core.coord._bodies) == 2  # r0 is in range
+    heading, need = core.coord._evasions(obs, [person, beside])[0]
+    assert math.sin(heading) < -0.99 and need < 0.75  # south first
+    out = core.coord._evade(obs, [person, beside])
+    assert out is not None and out.command.vy > 0.3  # north
 
 
 def test_a_robot_beside_the_near_way_out_of_a_faster_person_does_not_send_us_across() -> None:

@@ -17,7 +17,7 @@ import dataclasses
 import pytest
 
 from agents.coordination import REFUGE_TIMEOUT
-from fleet.lockstep import LockstepRun
+from fleet.lockstep import Jitter, LockstepRun
 from fleet.metrics import RunMetrics
 from fleet.report import task_monitor_factory
 from protocol.messages import Event
@@ -33,11 +33,11 @@ over seeds 0-15 it spread from 43 to 97 s and from 56 to 92 s (lockstep, 2026-12
 
 
 def run(
-    name: str, seconds: float, seed: int | None = None, **replan
+    name: str, seconds: float, seed: int | None = None, jitter: Jitter | None = None, **replan
 ) -> tuple[dict, list[tuple[str, Event]]]:
     """The scenario ``name`` for ``seconds`` of sim time in lockstep, with ``sim.seed``
-    (the people's walks and the robots' random streams) and ``replan`` fields replaced; its
-    summary and every event with its key."""
+    (the people's walks and the robots' random streams) and ``replan`` fields replaced,
+    jittered if ``jitter`` is given; its summary and every event with its key."""
     scenario = load_scenario(name)
     if seed is not None:
         scenario = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, seed=seed))
@@ -45,7 +45,7 @@ def run(
         scenario = dataclasses.replace(
             scenario, replan=dataclasses.replace(scenario.replan, **replan)
         )
-    lock = LockstepRun(scenario)
+    lock = LockstepRun(scenario, jitter=jitter)
     metrics = RunMetrics(scenario, task_monitor_factory())
     events: list[tuple[str, Event]] = []
 
@@ -129,6 +129,17 @@ def test_a_person_walking_straight_at_a_robot_is_evaded() -> None:
         or (e.kind == "mode" and "person" in str(e.data.get("reason", "")))
     ]  # fmt: skip
     assert evaded, "the robot should have got out of the person's way"
+
+
+def test_a_person_catching_a_robot_up_from_behind_does_not_push_it_beside_another() -> None:
+    """The crowd at seed 45, jittered without the staggered start: p1 catches r3 up from
+    behind at 15 s with r0 driving by on r3's near way out. Stepped that way, r3 was turned
+    along the walk beside r0 and touched (centres 0.43 m apart, 2026-12-25 at 916572e);
+    an evasion rolled out through the filter goes the other way
+    (`test_a_person_catching_up_from_behind_is_evaded_away_from_the_robot_beside_us`)."""
+    summary, _ = run("encounters/crowd", 20.0, seed=45, jitter=Jitter(1045, start_spread=0.0))
+    assert summary["collisions"] == 0
+    assert summary["min_distance"]["robot_human"] >= 0.275 + 0.25
 
 
 @pytest.mark.slow

@@ -486,3 +486,28 @@ def test_a_robot_beside_the_way_out_of_a_faster_person_does_not_box_the_robot_in
         a, b = tuple(path_a[-1]), tuple(path_b[-1])
     assert to_person >= d_safe - 1e-6
     assert to_robot >= d_safe - 1e-6
+
+
+def test_a_rollout_ends_where_the_filter_lets_a_held_request_go(shield: SafetyFilter):
+    """Asking for 0.35 m/s east for 4 s (1.4 m), with a robot standing 1.5 m east: the filter
+    stops the robot short of it, never inside the safe distance, and the clearance left is
+    that at the end (`SafetyFilter.rollout`); with that robot driving east as fast, the
+    request is met and the gap stays; a wall 1 m east (``statics``) stops the robot short of
+    its clearance and counts in no clearance. A robot caught from behind by a faster body
+    fails where it is caught: the rollout stops there."""
+    d_safe = max(shield.robot.safe_distance, shield.robot.radius + 0.275)
+    ahead = shield.rollout((0.0, 0.0, 0.3), (0.35, 0.0), [Body(1.5, 0.0)], 4.0)
+    assert 0.5 < ahead.x < 1.5 - d_safe and abs(ahead.y) < 1e-9
+    assert ahead.least == pytest.approx(1.5 - d_safe - ahead.x) and ahead.least >= 0.0
+    moving = Body(1.5, 0.0, velocity=(0.35, 0.0))
+    away = shield.rollout((0.0, 0.0, 0.3), (0.35, 0.0), [moving], 4.0)
+    assert away.x == pytest.approx(1.4) and away.least == pytest.approx(1.5 - d_safe)
+    chaser = Body(-0.9, 0.0, velocity=(0.8, 0.0), max_speed=0.8)
+    caught = shield.rollout((0.0, 0.0, 0.3), (0.35, 0.0), [chaser], 4.0)
+    assert -0.1 < caught.least < 0.0 and math.hypot(caught.x, caught.y) < 0.6
+
+    def wall(x: float, y: float) -> list[Body]:
+        return [Body(1.0, y, radius=0.0, max_speed=0.0, clearance=0.32)]
+
+    walled = shield.rollout((0.0, 0.0, 0.3), (0.35, 0.0), [], 4.0, wall)
+    assert 0.5 < walled.x <= 1.0 - 0.32 and walled.least == math.inf
