@@ -8,6 +8,8 @@ For every scenario of ``scenarios/encounters/`` (or those named):
 
 * **lockstep**: the whole run in one process (`fleet.lockstep`), deterministic;
 * **alone**: each robot alone (no other robot, no people) in lockstep, the same duration;
+  with lanes (``planning.keep_right``), also alone on the shortest routes, the lane-free
+  robot: the lanes' own cost, which the efficiency against the first does not show;
 * **distributed**: ``ltl-fleet run SCENARIO --speed 1`` (router, simulator, recorder, one
   agent process per robot, in real time), unless ``--no-distributed``;
 
@@ -238,6 +240,11 @@ def row(summary: dict) -> dict:
     }
 
 
+def shortest_routes(scenario: Scenario) -> Scenario:
+    """``scenario`` without its lanes (``planning.keep_right`` 0): the shortest routes."""
+    return replace(scenario, planning=replace(scenario.planning, keep_right=0.0))
+
+
 def alone_goal_entries(scenario: Scenario, seconds: float) -> dict[str, int]:
     """Each robot's goal entries in ``seconds`` alone (no other robot, no people)."""
     return {
@@ -283,6 +290,14 @@ def main() -> None:
             per_seed.append(efficiency(lockstep(other, seconds)[0], alone_at[seed]))
         fig["efficiency_lockstep_seeds"] = per_seed
         fig["efficiency_lockstep_mean"] = mean(per_seed)
+        if scenario.planning.keep_right > 0.0:
+            # Lanes slow a robot alone down (a longer route): the fleet's entries against
+            # the lane-free robot alone say whether they paid for that.
+            shortest = shortest_routes(scenario)
+            fig["alone_shortest_goal_entries"] = alone_goal_entries(shortest, seconds)
+            fig["efficiency_lockstep_vs_shortest"] = efficiency(
+                summary, fig["alone_shortest_goal_entries"]
+            )
         stem = name.split("/")[-1]
         if args.jitter:
             at = [k % args.seeds for k in range(args.jitter)]
@@ -334,6 +349,8 @@ def main() -> None:
             f"/{[d['collisions'] for d in fig.get('distributed', [])]} stall "
             f"{lk['longest_stall_s']} s"
         )
+        if "efficiency_lockstep_vs_shortest" in fig:
+            line += f" | vs lane-free alone {fig['efficiency_lockstep_vs_shortest']}"
         if args.jitter:
             hits = [j["collisions"] for j in fig["jittered"]]
             line += (

@@ -194,6 +194,12 @@ class PlanningParams:
     first (deterministic, but no rule to read off the map); ``lowest``, the one through the
     lowest-numbered regions, the rule of the thesis' planner (Tables 6.1-6.2,
     `agents.planning.tie_break`)."""
+    keep_right: float = 0.0
+    """right-hand traffic: a move into a region that is not in the right half of its street
+    (looking along the move; `agents.planning.transition_system.off_lane`) weighs this
+    fraction more, so robots of one street keep to opposite lanes instead of meeting head-on.
+    0 (default): weights are distances, the thesis' plans. Above 1/3 a 3-cell street's
+    robots take their lane (8 cells instead of the centre line's 6)."""
 
 
 @dataclass(frozen=True)
@@ -906,6 +912,7 @@ def parse_scenario(
             "gamma": lambda n: n.number(0.0),
             "diagonal": lambda n: n.boolean(),
             "ties": lambda n: n.choice(TIE_RULES),
+            "keep_right": lambda n: n.number(0.0),
         },
     )
     control = _dataclass_section(

@@ -6,7 +6,9 @@ One state per region that is not blocked, or, with an action model (thesis 4.1.2
 robot never grazes a blocked corner) and keep the load; an action changes the load at its
 region and keeps the region, so every transition changes one dimension only. Every state has a
 self-loop ("stay") of weight 0. Weights: the distance between region centres for a move
-[m] (``cell`` or ``cell * sqrt(2)``), the declared cost for an action.
+[m] (``cell`` or ``cell * sqrt(2)``), the declared cost for an action. With right-hand
+traffic (``PlanningParams.keep_right``) a move into a region `off_lane` for its direction
+weighs ``1 + keep_right`` times its distance, so the weights are directed.
 
 The labelling ``L(x)`` is the region's name, its declared labels and the load state's name.
 
@@ -71,7 +73,8 @@ class TransitionSystem:
     indptr: np.ndarray
     indices: np.ndarray
     weights: np.ndarray
-    """[m] for moves (centre distance), the action's cost for actions, 0 for stays."""
+    """[m] for moves (centre distance; times ``1 + keep_right`` off the lane), the
+    action's cost for actions, 0 for stays."""
     action: np.ndarray
     """index into ``action_names`` per edge, `NO_ACTION` for moves and stays."""
     initial_load: int
@@ -199,18 +202,61 @@ class TransitionSystem:
 
 
 def build_transition_system(scenario: Scenario) -> TransitionSystem:
-    """The wFTS of a scenario's workspace, action model and ``planning.diagonal``."""
-    return transition_system(scenario.workspace, scenario.actions, scenario.planning.diagonal)
+    """The wFTS of a scenario's workspace, action model, ``planning.diagonal`` and
+    ``planning.keep_right``."""
+    planning = scenario.planning
+    return transition_system(
+        scenario.workspace, scenario.actions, planning.diagonal, planning.keep_right
+    )
+
+
+def off_lane(free: np.ndarray, dr: int, dc: int) -> np.ndarray:
+    """``(rows, cols)`` bool: entering the cell moving by ``(dr, dc)`` (rows up, columns
+    right) keeps the robot out of its right-hand lane: the cell has free cells on its right
+    (looking along the move) and no fewer there than on its left. A one-cell street has no
+    lane to keep; in a wider one the right half is the lane, the centre line is not in it.
+
+    ``free``: ``(rows, cols)`` bool, the regions that are not blocked (a blocked cell is
+    never off its lane). Runs of free cells are counted straight across the move (the right
+    of ``(dx, dy)`` is ``(dy, -dx)``), up to the first blocked cell or the map's edge."""
+    rows, cols = free.shape
+    right, left = (-dc, dr), (dc, -dr)  # (dr, dc) of the perpendicular steps
+
+    n = max(rows, cols)  # the longest run across; pad that far with "no cell"
+    padded = np.zeros((rows + 2 * n, cols + 2 * n), dtype=bool)
+    padded[n : n + rows, n : n + cols] = free
+
+    def run(step: tuple[int, int]) -> np.ndarray:
+        """Consecutive free cells from each cell's neighbour on, along ``step``."""
+        count = np.zeros((rows, cols), dtype=np.int64)
+        going = np.ones((rows, cols), dtype=bool)
+        for k in range(1, n):
+            r0, c0 = n + k * step[0], n + k * step[1]
+            going &= padded[r0 : r0 + rows, c0 : c0 + cols]
+            if not going.any():
+                break  # every run has met a wall: streets end the loop early
+            count += going
+        return count
+
+    on_right = run(right)
+    return free & (on_right > 0) & (on_right >= run(left))
 
 
 def transition_system(
-    ws: Workspace, actions: ActionModel | None = None, diagonal: bool = False
+    ws: Workspace,
+    actions: ActionModel | None = None,
+    diagonal: bool = False,
+    keep_right: float = 0.0,
 ) -> TransitionSystem:
     """The wFTS of a workspace (its ``blocked`` regions left out) and optional actions.
 
     Built as a padded table of transition *slots* per state, laid out in increasing target
     order (the neighbours below, the left one, this region at each load -- the stay and the
-    actions --, the right one, the neighbours above), so the CSR needs no sort."""
+    actions --, the right one, the neighbours above), so the CSR needs no sort.
+
+    ``keep_right``: a move that enters a region `off_lane` for its direction weighs that
+    fraction more (right-hand traffic: two robots of one street drive in opposite lanes and
+    meet no more head-on); 0 keeps the weights the distances."""
     loads = actions.states if actions is not None else ()
     n_loads = max(1, len(loads))
     rows, cols = ws.rows, ws.cols
@@ -239,12 +285,21 @@ def transition_system(
     def shifted(dr: int, dc: int) -> np.ndarray:
         return padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols, :]
 
-    def move_slot(dr: int, dc: int) -> tuple[np.ndarray, float]:
+    def move_slot(dr: int, dc: int) -> tuple[np.ndarray, float | np.ndarray]:
+        """The targets ``(n_free, n_loads)`` of the move ``(dr, dc)`` and their weight: one
+        for all, or ``(n_free,)`` with ``keep_right``."""
         target = shifted(dr, dc)
         if dr and dc:  # no corner cutting past a blocked cell
             target = np.where((shifted(dr, 0) >= 0) & (shifted(0, dc) >= 0), target, -1)
         target = target.reshape(n_regions, n_loads)[free_idx]
-        return target, ws.cell * (math.sqrt(2.0) if dr and dc else 1.0)
+        weight = ws.cell * (math.sqrt(2.0) if dr and dc else 1.0)
+        if keep_right <= 0.0:
+            return target, weight
+        # The entered region's lane, read at the source: shift the grid by the move.
+        entered = np.zeros((rows + 2, cols + 2), dtype=bool)
+        entered[1:-1, 1:-1] = off_lane(free.reshape(rows, cols), dr, dc)
+        entered = entered[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols].ravel()[free_idx]
+        return target, weight * (1.0 + keep_right * entered)
 
     moves_before = [move_slot(dr, dc) for dr, dc in before]
     here = np.arange(n_states).reshape(n_free, n_loads)
@@ -275,18 +330,22 @@ def transition_system(
     table += [t[:, :, None] for t, _ in moves_after]
     full = np.concatenate(table, axis=2)  # (state slot, load, column)
     present = full >= 0
-    # A move's weight is its direction's, so weights and actions go by column; only the
-    # middle columns (the stays and the actions) differ per state.
-    col_w = np.array([w for _, w in moves_before] + [0.0] * n_loads + [w for _, w in moves_after])
-    if mid_w is None:
-        weights = np.broadcast_to(col_w, full.shape)[present]
+    # A move's weight is its direction's (without lanes), so weights and actions go by
+    # column; only the middle columns (the stays and the actions) differ per state.
+    n_before = len(moves_before)
+    col_w = [w for _, w in moves_before] + [0.0] * n_loads + [w for _, w in moves_after]
+    if mid_w is None and keep_right <= 0.0:
+        weights = np.broadcast_to(np.array(col_w), full.shape)[present]
         action = np.full(weights.shape, NO_ACTION, dtype=np.int64)
     else:
-        mid_cols = slice(len(moves_before), len(moves_before) + n_loads)
-        full_w = np.repeat(col_w[None, None, :], n_free * n_loads, axis=0).reshape(full.shape)
-        full_w[:, :, mid_cols] = mid_w
+        full_w = np.empty(full.shape)
+        for j, w in enumerate(col_w):
+            full_w[:, :, j] = w[:, None] if isinstance(w, np.ndarray) else w
         full_a = np.full(full.shape, NO_ACTION, dtype=np.int64)
-        full_a[:, :, mid_cols] = mid_a
+        if mid_w is not None:
+            mid_cols = slice(n_before, n_before + n_loads)
+            full_w[:, :, mid_cols] = mid_w
+            full_a[:, :, mid_cols] = mid_a
         weights, action = full_w[present], full_a[present]
     # Row pointers: the running count of present slots at the end of each state's row (a
     # flat cumsum is far cheaper than counting along the short last axis).

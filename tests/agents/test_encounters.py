@@ -62,12 +62,12 @@ def run(
 def test_the_suite_is_all_there() -> None:
     names = {n.split("/")[1] for n in SUITE}
     assert {
-        "corridor_swap", "swap4", "swap6", "swap8", "crossing", "doorway", "crowd",
-        "standing_goal", "walker_at_robot",
+        "corridor_swap", "swap4", "swap6", "swap8", "crossing", "crossing_lanes", "doorway",
+        "crowd", "standing_goal", "walker_at_robot",
     } <= names  # fmt: skip
     assert {n for n in names if n.endswith("_commfree")} >= {
         "corridor_swap_commfree", "swap4_commfree", "swap8_commfree", "crossing_commfree",
-        "doorway_commfree", "crowd_commfree",
+        "crossing_lanes_commfree", "doorway_commfree", "crowd_commfree",
     }  # fmt: skip
 
 
@@ -129,6 +129,22 @@ def test_a_person_walking_straight_at_a_robot_is_evaded() -> None:
         or (e.kind == "mode" and "person" in str(e.data.get("reason", "")))
     ]  # fmt: skip
     assert evaded, "the robot should have got out of the person's way"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name", ["encounters/crossing_lanes", "encounters/crossing_lanes_commfree"]
+)
+def test_with_right_hand_traffic_the_robots_of_a_street_never_meet(name: str) -> None:
+    """``planning.keep_right``: each robot drives its street's right lane, so the two of a
+    street pass each other two cells apart and nobody comes into anybody's sensing radius
+    -- not one conflict in a minute of the distributed timing, where the lane-free crossing
+    had 30 conflict events in its first minute (lockstep, shipped seed, 2026-12-25) -- and
+    each robot serves two goals."""
+    summary, events = run(name, 60.0, jitter=Jitter(3))
+    assert summary["collisions"] == 0
+    assert [e for _, e in events if e.kind == "conflict"] == []
+    assert {r["goal_entries"] for r in summary["robots"].values()} == {2}
 
 
 def test_a_person_catching_a_robot_up_from_behind_does_not_push_it_beside_another() -> None:

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,8 +11,9 @@ import pytest
 
 from agents.planning.errors import PlanningError
 from agents.planning.ltl import parse_task
+from agents.planning.planner import RobotPlanner
 from agents.planning.product import build_product
-from agents.planning.transition_system import NO_ACTION, build_transition_system
+from agents.planning.transition_system import NO_ACTION, build_transition_system, off_lane
 from agents.planning.translation import translate
 from protocol.scenario import load_scenario
 from tests.planning.conftest import grid_scenario, random_product, scenario_from_yaml
@@ -91,6 +93,54 @@ def test_action_dimension() -> None:
     assert (ts.state("R3", "unloaded"), ts.state("R3", "loaded")) not in edges
     assert ts.labels(ts.state("R4", "loaded")) == ("R4", "r4", "loaded")
     assert ts.state("R1") == ts.state("R1", "unloaded")  # the initial load
+
+
+def test_the_lane_is_the_right_half_of_a_street_looking_along_the_move() -> None:
+    # Rows go up (+y), columns right (+x): a 3-row street running east-west.
+    street = np.ones((3, 7), dtype=bool)
+    east, west = off_lane(street, 0, 1), off_lane(street, 0, -1)
+    assert not east[0].any() and east[1:].all()  # eastbound: the south row is the lane
+    assert not west[2].any() and west[:2].all()  # westbound: the north row; centre: neither
+    narrow = np.zeros((5, 5), dtype=bool)
+    narrow[:, 2] = True  # a one-cell corridor has no lane to keep
+    assert not off_lane(narrow, 1, 0).any() and not off_lane(narrow, -1, 0).any()
+    two = np.ones((4, 2), dtype=bool)  # two columns: northbound keeps to the east one
+    assert off_lane(two, 1, 0).tolist() == [[True, False]] * 4
+    assert off_lane(two, -1, 0).tolist() == [[False, True]] * 4
+    # Runs stop at a blocked cell or the map's edge; a side street counts as across.
+    tee = np.zeros((4, 3), dtype=bool)
+    tee[1:, :] = True
+    tee[0, 1] = True  # a one-cell bay south of the street's middle
+    assert off_lane(tee, 0, 1)[1].tolist() == [False, False, False]  # 1 on the right < 2
+    assert off_lane(tee, 0, -1)[1].tolist() == [True, True, True]  # 2 on the right >= 0, 1
+    assert off_lane(tee, 0, -1)[0].tolist() == [False, True, False]  # blocked: never off
+
+
+def test_keep_right_weighs_moves_out_of_the_lane_and_plans_drive_in_it() -> None:
+    plain = load_scenario("encounters/crossing")
+    lanes = dataclasses.replace(plain, planning=dataclasses.replace(plain.planning, keep_right=0.5))
+    ts0, ts = build_transition_system(plain), build_transition_system(lanes)
+    assert np.array_equal(ts0.indices, ts.indices) and set(ts0.weights) == {0.0, 1.0}
+    w = {(a, b): ts.edge(ts.state(a), ts.state(b)).weight for a, b in (
+        ("R22", "R23"), ("R23", "R22"), ("R15", "R16"), ("R16", "R15"), ("R29", "R30"),
+        ("R30", "R29"), ("R22", "R15"), ("R22", "R22"),
+    )}  # fmt: skip
+    assert w == {
+        ("R22", "R23"): 1.5, ("R23", "R22"): 1.5,  # the centre line, either way
+        ("R15", "R16"): 1.0, ("R16", "R15"): 1.5,  # the south row: eastbound's lane
+        ("R29", "R30"): 1.5, ("R30", "R29"): 1.0,  # the north row: westbound's
+        ("R22", "R15"): 1.0, ("R22", "R22"): 0.0,  # into the lane at the street's end
+    }  # fmt: skip
+    legs = {}
+    for r in lanes.robots:
+        plan = RobotPlanner.from_scenario(lanes, r.id).plan()
+        legs[r.id] = [s.region for s in (*plan.prefix, *plan.suffix)]
+        assert plan.cost.suffix == pytest.approx(16.0)  # no move out of the lane
+    assert legs["west"] == [
+        "R15", "R16", "R17", "R18", "R19", "R20", "R21", "R28",  # east in the south lane
+        "R35", "R34", "R33", "R32", "R31", "R30", "R29", "R22",  # back in the north one
+    ]  # fmt: skip
+    assert legs["north"][:8] == ["R45", "R38", "R31", "R24", "R17", "R10", "R3", "R4"]
 
 
 def test_edges_lookup_agrees_with_the_csr_and_names_a_missing_transition() -> None:

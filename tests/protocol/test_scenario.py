@@ -153,6 +153,12 @@ BROKEN = [
         "expected one of search, lowest, got 'random'",
     ),
     (
+        "negative lane bias",
+        lambda d: d.update(planning={"keep_right": -0.5}),
+        "planning.keep_right",
+        "expected a number in [0, inf], got -0.5",
+    ),
+    (
         "same start",
         lambda d: d["robots"][1].update(start="R7"),
         "robots[1].start",
