@@ -189,7 +189,14 @@ def main(args: argparse.Namespace) -> int:
                 out["team"] = team_dict(team, reports, team_ms)
             print(json.dumps(out))
     else:
-        print(f"scenario {scenario.name} ({scenario.source}), gamma {scenario.planning.gamma:g}")
+        planning = scenario.planning
+        lanes = (
+            f", keep_right {planning.keep_right:g} (right-hand traffic: a move off its lane "
+            f"weighs {1.0 + planning.keep_right:g} times its length)"
+            if planning.keep_right > 0.0
+            else ""
+        )
+        print(f"scenario {scenario.name} ({scenario.source}), gamma {planning.gamma:g}{lanes}")
         if team is not None:
             print(describe_team(team, reports, team_ms))
         for report in reports:

@@ -30,6 +30,14 @@ def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
     assert "suffix     [R14, R20, R14, R8]" in out
     assert "= 41" in out and "plan time" in out
     assert "rosie1: task []<> R17 && []<> R21" in out
+    assert "keep_right" not in out  # no lanes, no word of them
+
+
+def test_text_output_says_the_lanes_are_kept(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", "encounters/crossing_lanes", "--robot", "west"]) == 0
+    out = capsys.readouterr().out
+    assert ", keep_right 0.5 (right-hand traffic: a move off its lane weighs 1.5 times" in out
+    assert "suffix     [R15, R16, R17, R18, R19, R20, R21, R28, R35," in out
 
 
 def test_json_output(capsys: pytest.CaptureFixture[str]) -> None:
