@@ -9,7 +9,10 @@ For every scenario of ``scenarios/encounters/`` (or those named):
 * **lockstep**: the whole run in one process (`fleet.lockstep`), deterministic;
 * **alone**: each robot alone (no other robot, no people) in lockstep, the same duration;
   with lanes (``planning.keep_right``), also alone on the shortest routes, the lane-free
-  robot: the lanes' own cost, which the efficiency against the first does not show;
+  robot: the lanes' own cost, which the efficiency against the first does not show; with
+  people and more than one robot, also each robot alone among the people: what evading
+  people who do not stop for robots costs a robot by itself, apart from what the other
+  robots cost it (the efficiency against the first counts both);
 * **distributed**: ``ltl-fleet run SCENARIO --speed 1`` (router, simulator, recorder, one
   agent process per robot, in real time), unless ``--no-distributed``;
 
@@ -100,8 +103,13 @@ def reseeded(scenario: Scenario, seed: int) -> Scenario:
     return replace(scenario, sim=replace(scenario.sim, seed=seed))
 
 
-def alone(scenario: Scenario, robot: str) -> Scenario:
-    return replace(scenario, robots=tuple(r for r in scenario.robots if r.id == robot), humans=())
+def alone(scenario: Scenario, robot: str, people: bool = False) -> Scenario:
+    """``scenario`` with ``robot`` its only robot, and no people unless ``people``."""
+    return replace(
+        scenario,
+        robots=tuple(r for r in scenario.robots if r.id == robot),
+        humans=scenario.humans if people else (),
+    )
 
 
 def distributed(name: str, seconds: float, seed: int, keep: Path | None = None) -> dict:
@@ -217,10 +225,19 @@ def mean(values: list[float | None]) -> float | None:
 
 
 def efficiency(summary: dict, alone_entries: dict[str, int]) -> float | None:
-    total = sum(alone_entries.values())
-    if not summary or not total:
+    """The run's goal entries over ``alone_entries``, summed over the robots; None without a
+    summary."""
+    if not summary:
         return None
-    return round(sum(r["goal_entries"] for r in summary["robots"].values()) / total, 3)
+    return entries_ratio(
+        {k: r["goal_entries"] for k, r in summary["robots"].items()}, alone_entries
+    )
+
+
+def entries_ratio(entries: dict[str, int], alone_entries: dict[str, int]) -> float | None:
+    """Goal entries over ``alone_entries``, summed over the robots (None if those are 0)."""
+    total = sum(alone_entries.values())
+    return round(sum(entries.values()) / total, 3) if total else None
 
 
 def row(summary: dict) -> dict:
@@ -245,10 +262,11 @@ def shortest_routes(scenario: Scenario) -> Scenario:
     return replace(scenario, planning=replace(scenario.planning, keep_right=0.0))
 
 
-def alone_goal_entries(scenario: Scenario, seconds: float) -> dict[str, int]:
-    """Each robot's goal entries in ``seconds`` alone (no other robot, no people)."""
+def alone_goal_entries(scenario: Scenario, seconds: float, people: bool = False) -> dict[str, int]:
+    """Each robot's goal entries in ``seconds`` alone (no other robot; no people unless
+    ``people``)."""
     return {
-        r.id: lockstep(alone(scenario, r.id), seconds)[0]["robots"][r.id]["goal_entries"]
+        r.id: lockstep(alone(scenario, r.id, people), seconds)[0]["robots"][r.id]["goal_entries"]
         for r in scenario.robots
     }
 
@@ -284,10 +302,12 @@ def main() -> None:
         fig["efficiency_lockstep"] = efficiency(summary, alone_entries)
         seeds = [scenario.sim.seed + k for k in range(args.seeds)]
         per_seed, alone_at = [fig["efficiency_lockstep"]], {seeds[0]: alone_entries}
+        summaries = [summary]
         for seed in seeds[1:]:
             other = reseeded(scenario, seed)
             alone_at[seed] = alone_goal_entries(other, seconds)
-            per_seed.append(efficiency(lockstep(other, seconds)[0], alone_at[seed]))
+            summaries.append(lockstep(other, seconds)[0])
+            per_seed.append(efficiency(summaries[-1], alone_at[seed]))
         fig["efficiency_lockstep_seeds"] = per_seed
         fig["efficiency_lockstep_mean"] = mean(per_seed)
         if scenario.planning.keep_right > 0.0:
@@ -297,6 +317,17 @@ def main() -> None:
             fig["alone_shortest_goal_entries"] = alone_goal_entries(shortest, seconds)
             fig["efficiency_lockstep_vs_shortest"] = efficiency(
                 summary, fig["alone_shortest_goal_entries"]
+            )
+        if scenario.humans and len(scenario.robots) > 1:
+            # People who do not stop for robots slow a robot down by themselves: the fleet's
+            # entries against each robot alone among them are what the other robots cost.
+            among = [alone_goal_entries(reseeded(scenario, seed), seconds, True) for seed in seeds]
+            fig["alone_among_people_goal_entries"] = among[0]
+            fig["efficiency_alone_among_people_mean"] = mean(
+                [entries_ratio(a, alone_at[seed]) for a, seed in zip(among, seeds, strict=True)]
+            )
+            fig["efficiency_lockstep_vs_among_people_mean"] = mean(
+                [efficiency(su, a) for su, a in zip(summaries, among, strict=True)]
             )
         stem = name.split("/")[-1]
         if args.jitter:
@@ -351,6 +382,12 @@ def main() -> None:
         )
         if "efficiency_lockstep_vs_shortest" in fig:
             line += f" | vs lane-free alone {fig['efficiency_lockstep_vs_shortest']}"
+        if "efficiency_lockstep_vs_among_people_mean" in fig:
+            vs_among = fig["efficiency_lockstep_vs_among_people_mean"]
+            line += (
+                f" | mean vs alone among the people {vs_among} (alone among them: "
+                f"{fig['efficiency_alone_among_people_mean']} of alone)"
+            )
         if args.jitter:
             hits = [j["collisions"] for j in fig["jittered"]]
             line += (
