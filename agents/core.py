@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.control import Body, BodyTwist, FilterStatus, NavigationMpc, SafetyFilter
+from agents.control.mpc import check_drivable
 from agents.control.static_obstacles import static_bodies
 from agents.coordination import RIGHT_OF_WAY_ANGLE, Coordination, latency
 from agents.executive import Executive
@@ -91,6 +92,7 @@ class AgentCore:
         planner: RobotPlanner | None = None,
         timer: Callable[[], float] | None = None,
     ) -> None:
+        check_drivable(scenario)
         self.scenario = scenario
         self.spec = scenario.robot(robot_id)
         self.id = robot_id

@@ -322,6 +322,9 @@ def _finish(summary: dict, out: Path) -> int:
 def main(args: argparse.Namespace) -> int:
     scenario_path = resolve_scenario_path(args.scenario).resolve()
     scenario = load_scenario(scenario_path)
+    from agents.control.mpc import check_drivable  # the agents refuse it: say so first
+
+    check_drivable(scenario)
     if not args.speed > 0:
         raise RunError(f"--speed must be positive, got {args.speed}")
     if args.jitter is not None and not args.lockstep:

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from agents.control.mpc import check_drivable
 from agents.planning.errors import TaskError
 from agents.planning.ltl import parse_task
 from agents.planning.planner import task_propositions
@@ -106,8 +107,10 @@ def describe(scenario: Scenario) -> str:
 
 
 def check_semantics(scenario: Scenario) -> None:
-    """Tasks parse over the scenario's propositions and teleop scripts parse; the first
-    problem is raised as a `ScenarioError` naming the field (or the script's file:line)."""
+    """Tasks parse over the scenario's propositions, teleop scripts parse and the robots can
+    drive its plans (`check_drivable`); the first problem is raised as a `ScenarioError`
+    naming the field (or the script's file:line)."""
+    check_drivable(scenario)
     props = task_propositions(scenario)
     for i, robot in enumerate(scenario.robots):
         try:

@@ -188,7 +188,10 @@ class PlanningParams:
     gamma: float = 10.0
     """weight of the suffix cost against the prefix cost in the plan objective."""
     diagonal: bool = False
-    """8-connected moves instead of 4-connected."""
+    """8-connected moves instead of 4-connected: for planning only (`ltl-fleet plan`). The
+    navigation MPC drives a step only between regions that share an edge (thesis 4.3.1),
+    so the agents, `ltl-fleet run` and `ltl-fleet validate` refuse it
+    (`agents.control.mpc.check_drivable`)."""
     ties: str = "search"
     """of several equally short routes: ``search``, whichever the planner's search settles
     first (deterministic, but no rule to read off the map); ``lowest``, the one through the

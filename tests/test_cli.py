@@ -98,6 +98,30 @@ def test_validate_checks_tasks_and_names_the_field(tmp_path) -> None:
     )
 
 
+def test_diagonal_moves_are_planned_but_not_run(tmp_path) -> None:
+    """`planning.diagonal`: `plan` plans the 8-connected route; `validate` and `run` refuse
+    the scenario in one line naming the field, before any robot stands in place for it
+    (the navigation MPC drives only between regions that share an edge)."""
+    diag = tmp_path / "diag.yaml"
+    diag.write_text(
+        "name: x\nplanning: {diagonal: true}\nworkspace: {rows: 3, cols: 3}\nrobots:\n"
+        "  - {id: a, start: R1, task: '[]<> R9'}\n"
+    )
+    plan = run("plan", str(diag))
+    assert plan.returncode == 0, plan.stderr
+    assert "prefix     [R5, R9]" in plan.stdout  # two diagonal steps, not four edges
+    why = (
+        f"{diag}: planning.diagonal: expected false to run robots: the navigation MPC drives "
+        "between regions that share an edge (thesis 4.3.1), not diagonally; `ltl-fleet "
+        "plan` plans 8-connected moves"
+    )
+    out = str(tmp_path / "run")
+    for command in (["validate", str(diag)], ["run", str(diag), "--lockstep", "--out", out]):
+        result = run(*command)
+        assert result.returncode == 1, result.stdout
+        assert result.stderr.strip() == f"ltl-fleet {command[0]}: error: {why}"
+
+
 @pytest.mark.parametrize("name", [*shipped_scenarios(), *shipped_scenarios("encounters")])
 def test_every_shipped_scenario_is_described(name: str) -> None:
     """`ltl-fleet validate` prints every shipped scenario (each kind of person too)."""

@@ -93,13 +93,14 @@ from agents.control.kinematics import (
     world_to_body_command,
     wrap_angle,
 )
-from protocol.scenario import ControlParams, RobotParams
+from protocol.scenario import ControlParams, RobotParams, Scenario, ScenarioError
 from protocol.workspace import Box, Workspace
 
 __all__ = [
     "MpcResult",
     "NavigationMpc",
     "SolveStatus",
+    "check_drivable",
     "shares_edge",
 ]
 
@@ -109,6 +110,22 @@ _USABLE = (
     osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
     osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED,
 )
+
+
+def check_drivable(scenario: Scenario) -> None:
+    """`ScenarioError` (naming ``planning.diagonal``) unless the navigation MPC can drive
+    every plan of ``scenario``: it drives a step only between regions that share an edge
+    (the state box, module docstring, thesis 4.3.1), and an 8-connected plan's diagonal
+    steps do not. A robot given one stood where it was, its fault repeated every tick;
+    `ltl-fleet plan` still plans such a scenario."""
+    if scenario.planning.diagonal:
+        raise ScenarioError(
+            scenario.source,
+            "planning.diagonal",
+            "expected false to run robots: the navigation MPC drives between regions that "
+            "share an edge (thesis 4.3.1), not diagonally; `ltl-fleet plan` plans "
+            "8-connected moves",
+        )
 
 
 class SolveStatus(enum.Enum):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -14,7 +15,7 @@ from protocol import keys
 from protocol.clock import CLOCK_SKEW
 from protocol.kinematics import body_to_world
 from protocol.messages import Pose, RobotState, Teleop, decode, encode
-from protocol.scenario import load_scenario, parse_scenario
+from protocol.scenario import ScenarioError, load_scenario, parse_scenario
 from sim.world import World
 
 
@@ -134,6 +135,19 @@ def test_a_detour_that_shares_no_edge_is_replaced_by_a_replan(monkeypatch) -> No
     assert any(e.kind == "replan" for e in out.events)
     assert out.source == "auto" and math.hypot(out.vx, out.vy) > 0.05  # on with the plan
     assert not any(e.kind == "fault" for e in out.events)
+
+
+def test_an_agent_refuses_plans_it_cannot_drive() -> None:
+    """`planning.diagonal` plans 8-connected moves; the navigation MPC drives a step only
+    between regions that share an edge (thesis 4.3.1). A robot given such a plan stood
+    where it was, a fault every tick: the agent refuses the scenario, naming the field."""
+    scenario = load_scenario("encounters/crossing_lanes")
+    diagonal = dataclasses.replace(
+        scenario, planning=dataclasses.replace(scenario.planning, diagonal=True)
+    )
+    with pytest.raises(ScenarioError, match=r"planning\.diagonal: expected false to run robots"):
+        AgentCore(diagonal, "west")
+    AgentCore(scenario, "west")  # 4-connected: driven
 
 
 def test_entering_a_forbidden_region_is_a_fault_stop() -> None:
