@@ -28,6 +28,11 @@ robot's executive; it decides a command or leaves the tick to the navigation MPC
   drives on once driving on is clear (`agents.replan.crossing`) instead of a local path out
   and back: at an intersection a sidestep costs the way out and back and often lands in the
   crossing body's way.
+* **Driving on** (communication-free, ``replan.drive_on``): a conflict with robots only
+  whose pass keeps the clearance, driving on at full speed toward where the plan goes with
+  every robot in range predicted at its velocity, needs no local path: the robot drives on
+  and judges again at every tick while the conflict lasts (`_drives_on`). Without it
+  every onset runs localTrajectory, 5.2 as written.
 * After a path the task is re-planned from where it ended (the executive's belief followed
   the regions actually entered). No path within ``N_max`` samples: stop, wait
   ``replan.retry_interval``, retry; never a step that makes the task unsatisfiable.
@@ -569,6 +574,11 @@ class Coordination:
             self._crossing_hold = True  # judged again at the next tick
             return Decision(_ZERO, "wait", reason="crossing traffic")
         was_holding, self._crossing_hold = self._crossing_hold, False
+        if verdict == "go" and self._drives_on(active):
+            # Driving on keeps the clearance to every robot in range as they move: no local
+            # path out and back. Judged again at the next tick while the conflict lasts: a
+            # hold or a local path once driving on is not clear.
+            return _NAVIGATE
         self._pending = False
         if verdict == "go" and was_holding:
             return _NAVIGATE
@@ -636,6 +646,19 @@ class Coordination:
         clearance = self.params.safe_distance + EVADE_MARGIN
         return crossing_verdict(
             x, y, v * math.cos(way), v * math.sin(way), bodies, clearance, CROSSING_HORIZON
+        )
+
+    def _drives_on(self, active: list[Other]) -> bool:
+        """Whether a conflict that driving on passes with the clearance (`_crossing` says
+        ``go``) is driven past instead of a local path (`replan.drive_on`):
+        communication-free (priority mode plans around the higher robot's committed
+        trajectory, 5.1) and with no person in range (people turn where they like and do not
+        stop for robots: driving on past them, the jittered crowd had a robot boxed in and
+        walked into at 2 of 60 seeds)."""
+        return (
+            self.rp.drive_on
+            and not self.priority_mode
+            and not any(o.is_human or o.id not in self.priorities for o in active)
         )
 
     def _yields_to(self, obs: Observation, o: Other) -> bool:

@@ -306,6 +306,14 @@ class ReplanParams:
     within the sensing radius R (centre distance ``d <= R + r``: a robot of 0.275 m is
     sensed at 1.075 m; the thesis as written, the default); ``centre``, its centre does
     (``d <= R``: at 0.8 m, so robots on neighbouring lanes 1 m apart never meet)."""
+    drive_on: bool = True
+    """communication-free (5.2): on a conflict with robots only (no person in range) that
+    driving on passes with the clearance (full speed toward where the plan goes, every robot
+    in range predicted at its velocity, `agents.replan.crossing`), the robot drives on,
+    judged again at every tick while the conflict lasts, instead of a local path out and
+    back; false: every conflict onset runs localTrajectory, 5.2 as written (issue 14,
+    lockstep, seeds 0-15: the communication-free doorway 219 -> 231 goal entries, crossing
+    252 -> 256)."""
     right_of_way: bool = True
     """communication-free (5.2): a robot that no body in range has the right of way over
     (`agents.replan.refuge.who_yields`: the regions sensed, then the scenario's priorities,
@@ -967,6 +975,7 @@ def parse_scenario(
             "progress_distance": lambda n: n.positive(100.0),
             "shortcut": lambda n: n.boolean(),
             "sensing": lambda n: n.choice(SENSING_RULES),
+            "drive_on": lambda n: n.boolean(),
             "right_of_way": lambda n: n.boolean(),
         },
     )

@@ -261,6 +261,54 @@ def test_a_robot_that_comes_at_us_is_not_waited_for_in_place() -> None:
     assert out.mode == "local"
 
 
+def comm_free_floor(drive_on: bool = True):
+    """`open_floor` communication-free, every robot re-planning on a conflict (no right of
+    way, so b's conflict with a is b's to resolve whatever their regions)."""
+    scenario = open_floor()
+    replan = dataclasses.replace(scenario.replan, right_of_way=False, drive_on=drive_on)
+    return dataclasses.replace(scenario, coordination="comm_free", replan=replan)
+
+
+@pytest.mark.parametrize("drive_on", [True, False])
+def test_a_robot_whose_pass_is_clear_drives_on_and_judges_again_every_tick(
+    drive_on: bool,
+) -> None:
+    """Communication-free: b drives west along the middle row; robot a comes east along the
+    row above, 0.8 m beside b's way. Driving on passes it with the clearance (0.75 m), so b
+    drives on instead of a local path out and back (the conflict is still counted). When a
+    then turns down across b's way, b acts at once. Without `replan.drive_on`, every onset
+    runs localTrajectory (5.2 as written)."""
+    core = AgentCore(comm_free_floor(drive_on), "b", timer=lambda: 0.0)
+    here = (1.0, 0.0, 0.0)
+
+    def a_at(t: float, x: float, y: float, vx: float, vy: float) -> Observation:
+        return Observation(t, here, (Other("a", x, y, vx=vx, vy=vy),))
+
+    out = core.step(a_at(0.0, 0.4, 0.8, 0.35, 0.0))  # 1.0 m from b: in range
+    assert any(e.kind == "conflict" for e in out.events)
+    if not drive_on:
+        assert out.mode == "local" and core.coord.path is not None
+        return
+    assert out.mode == "navigate" and core.coord.path is None
+    assert out.vx < -0.2  # on west (heading 0)
+    assert not [e for e in out.events if e.kind == "replan"]
+    out = core.step(a_at(0.1, 0.435, 0.8, 0.35, 0.0))  # still passing clear
+    assert out.mode == "navigate" and core.coord.path is None
+    out = core.step(a_at(0.2, 0.47, 0.7, 0.0, -0.35))  # turns down across b's way
+    assert core.coord.path is not None or out.mode != "navigate", out.mode
+
+
+def test_a_person_passing_clear_is_not_driven_past() -> None:
+    """The same pass by a person instead of robot a: people turn where they like and do
+    not stop for robots, so b makes its local path as 5.2 does (driving on past them, the
+    jittered crowd had a robot boxed in and walked into at 2 of 60 seeds)."""
+    core = AgentCore(comm_free_floor(), "b", timer=lambda: 0.0)
+    person = Other("p", 0.4, 0.8, vx=0.35, radius=0.25, is_human=True)
+    out = core.step(Observation(0.0, (1.0, 0.0, 0.0), (person,)))
+    assert any(e.kind == "conflict" for e in out.events)
+    assert out.mode == "local" and core.coord.path is not None
+
+
 def test_a_person_walking_at_a_robot_near_its_line_is_evaded_the_shortest_clear_way() -> None:
     """b stands 2 cm east of the line of a person walking at it: east and west are about as
     far out of the walk. With a robot east of b, straight east is taken and 30 degrees off
