@@ -70,7 +70,9 @@ def test_a_walker_is_pushed_off_the_walls_alike_in_every_process() -> None:
     ("scenario", "duration"),
     [
         (SHIPPED / "encounters" / "swap4.yaml", 20),  # priority: broadcasts, waits, a deadlock
-        (SHIPPED / "exp1_commfree_human.yaml", 20),  # comm-free: local MPC, a person
+        # comm-free: local MPC, a person; 35 s, as robots that pass each other clear drive
+        # on (`replan.drive_on`): 2 re-plans in the first 20 s, 5 in 35
+        (SHIPPED / "exp1_commfree_human.yaml", 35),
     ],
     ids=["swap4", "exp1_commfree_human"],
 )
